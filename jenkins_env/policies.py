@@ -1,0 +1,115 @@
+"""Baseline policies for the Jenkins envs: an oracle, a decoder reading the spikes, random.
+
+A policy has ``reset()`` (call after ``env.reset``) and ``act(observation, info) -> action``
+where the action is a float32 hand velocity (2,) in m/s. They work on one env; a vector env
+uses one policy per copy.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+
+class Policy(Protocol):
+    def reset(self) -> None: ...
+
+    def act(self, observation: np.ndarray, info: dict) -> np.ndarray: ...
+
+
+class OraclePolicy:
+    """A perfect decoder: the action is ``info["intended_velocity"]``, the user's command."""
+
+    def reset(self) -> None:
+        pass
+
+    def act(self, observation: np.ndarray, info: dict) -> np.ndarray:
+        return np.asarray(info["intended_velocity"], dtype=np.float32).copy()
+
+
+class DecoderPolicy:
+    """A decoder (``reset()``, ``step(counts (n_units,)) -> (2,)`` m/s) reading the newest bin.
+
+    With ``obs_window=K`` the observation is (K, n_units) and its last row is the newest bin;
+    the decoder keeps its own history. Outputs are clipped to ``+-action_limit`` m/s.
+    """
+
+    def __init__(self, decoder, action_limit: float = 1.5):
+        self.decoder = decoder
+        self.action_limit = float(action_limit)
+
+    @classmethod
+    def load(cls, path_or_name: str = "mlp", action_limit: float = 1.5, n_units: int | None = None):
+        """A shipped decoder by name (``mlp``, ``ridge``, ``kalman``) or a checkpoint folder."""
+        from jenkins_env.decoders import load_decoder
+
+        return cls(load_decoder(path_or_name, n_units=n_units), action_limit)
+
+    def reset(self) -> None:
+        self.decoder.reset()
+
+    def act(self, observation: np.ndarray, info: dict) -> np.ndarray:
+        counts = np.asarray(observation)
+        newest = counts[-1] if counts.ndim == 2 else counts
+        velocity = np.asarray(self.decoder.step(newest), dtype=np.float64).reshape(2)
+        return np.clip(velocity, -self.action_limit, self.action_limit).astype(np.float32)
+
+
+@dataclass
+class RandomPolicy:
+    """Uniform random velocities in ``+-action_limit`` m/s from its own seeded generator."""
+
+    action_limit: float = 1.5
+    seed: int | None = 0
+    rng: np.random.Generator = field(init=False)
+
+    def __post_init__(self):
+        self.rng = np.random.default_rng(self.seed)
+
+    def reset(self) -> None:
+        pass
+
+    def act(self, observation: np.ndarray, info: dict) -> np.ndarray:
+        return self.rng.uniform(-self.action_limit, self.action_limit, size=2).astype(np.float32)
+
+
+@dataclass
+class EpisodeResult:
+    """One episode: its length, return, success, and the per-step intended and taken actions."""
+
+    steps: int
+    total_reward: float
+    success: bool
+    intended: np.ndarray
+    actions: np.ndarray
+    infos: list[dict]
+
+
+def run_episode(
+    env, policy: Policy, seed: int | None = None, keep_infos: bool = False
+) -> EpisodeResult:
+    """Run ``policy`` on ``env`` for one episode from ``env.reset(seed=seed)``."""
+    observation, info = env.reset(seed=seed)
+    policy.reset()
+    intended, actions, infos = [], [], []
+    total = 0.0
+    while True:
+        action = policy.act(observation, info)
+        intended.append(np.asarray(info["intended_velocity"], dtype=float))
+        actions.append(np.asarray(action, dtype=float))
+        observation, reward, terminated, truncated, info = env.step(action)
+        total += reward
+        if keep_infos:
+            infos.append(info)
+        if terminated or truncated:
+            break
+    return EpisodeResult(
+        steps=len(actions),
+        total_reward=total,
+        success=bool(info["is_success"]),
+        intended=np.array(intended),
+        actions=np.array(actions),
+        infos=infos,
+    )

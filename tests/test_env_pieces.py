@@ -1,0 +1,132 @@
+"""The env's pure pieces: config, tasks, intention, reward, policies (no physics, no encoder)."""
+
+import numpy as np
+import pytest
+
+from jenkins_env.constants import BIN_S, LOOKAHEAD_BINS
+from jenkins_env.envs.config import EnvConfig
+from jenkins_env.envs.intention import Intention, MinimumJerkReach, minimum_jerk
+from jenkins_env.envs.reward import REWARD_TERMS, reward_terms, total_reward
+from jenkins_env.envs.task import CenterOutTask, CirclePath, TrackTask
+from jenkins_env.filters import DecayIntegrator
+from jenkins_env.policies import OraclePolicy, RandomPolicy
+
+
+def test_config_rejects_bad_values_with_a_clear_message():
+    with pytest.raises(ValueError, match="intention must be one of"):
+        EnvConfig(intention="closed")
+    with pytest.raises(ValueError, match="decay must be in"):
+        EnvConfig(decay=1.5)
+    with pytest.raises(ValueError, match="delay_s"):
+        EnvConfig(delay_s=(0.5, 0.1))
+    with pytest.raises(ValueError, match="obs_window"):
+        EnvConfig(obs_window=0)
+    with pytest.raises(ValueError, match="follower_port"):
+        EnvConfig(backend="hardware")
+    with pytest.raises(TypeError, match="valid env arguments: .*decay"):
+        EnvConfig.from_kwargs(decy=0.9)
+    assert EnvConfig(max_episode_s=1.0).max_episode_steps == 50
+
+
+def test_minimum_jerk_starts_and_ends_at_rest():
+    s = np.linspace(0, 1, 1001)
+    y = minimum_jerk(s)
+    assert y[0] == 0 and y[-1] == 1
+    v = np.gradient(y, s)
+    assert abs(v[0]) < 1e-3 and abs(v[-1]) < 1e-3
+    assert np.isclose(v.max(), 1.875, atol=1e-3)
+    reach = MinimumJerkReach(np.zeros(2), np.array([0.08, 0.0]), 0.5, 0.5)
+    path = reach(np.array([0.0, 0.5, 0.75, 1.0, 2.0]))
+    np.testing.assert_allclose(path[:, 0], [0, 0, 0.04, 0.08, 0.08])
+
+
+def _reach_intention(mode, decay=0.95):
+    intention = Intention(mode, decay=decay, tau_s=0.2, velocity_limit=1.5)
+    intention.reset(MinimumJerkReach(np.zeros(2), np.array([0.0, 0.08]), 0.1, 0.5))
+    return intention
+
+
+def test_intended_velocity_drives_the_decay_filter_onto_the_plan():
+    intention = _reach_intention("feedback")
+    cursor = DecayIntegrator(0.95, BIN_S)
+    position = cursor.reset()
+    for n in range(60):
+        step = intention.step(n * BIN_S, follower=position, cursor=position)
+        assert step.lookahead.shape == (LOOKAHEAD_BINS, 2)
+        position = cursor.step(step.intended_velocity)
+        np.testing.assert_allclose(position, step.plan[1], atol=1e-12)
+    np.testing.assert_allclose(position, [0.0, 0.08], atol=1e-6)
+    # holding against the leak needs a steady push outward
+    assert np.isclose(step.intended_velocity[1], 0.05 * 0.08 / BIN_S, rtol=1e-6)
+
+
+def test_with_decay_one_the_lookahead_is_the_plans_velocity():
+    intention = _reach_intention("open_loop", decay=1.0)
+    step = intention.step(0.2, follower=np.array([0.05, 0.05]), cursor=np.array([0.05, 0.05]))
+    np.testing.assert_allclose(step.lookahead, np.diff(step.plan, axis=0) / BIN_S, atol=1e-12)
+
+
+def test_feedback_corrects_an_error_open_loop_ignores_it():
+    off = np.array([0.03, 0.0])
+    feedback = _reach_intention("feedback").step(1.0, follower=off, cursor=off)
+    open_loop = _reach_intention("open_loop").step(1.0, follower=off, cursor=off)
+    assert feedback.intended_velocity[0] < 0 < feedback.plan[0, 0]
+    np.testing.assert_allclose(open_loop.plan[0], [0.0, 0.08], atol=1e-9)
+
+
+def test_center_out_phases_and_success_after_hold():
+    config = EnvConfig(center_hold_s=0.1, delay_s=(0.1, 0.1), hold_s=0.1, n_targets=4)
+    trial = CenterOutTask(config).new_trial(np.random.default_rng(0))
+    assert np.isclose(np.linalg.norm(trial.target), config.target_distance_m)
+    at_center, at_target = np.zeros(2), trial.target.copy()
+    phases = [trial.update(n * BIN_S, at_center).phase for n in range(10)]
+    assert phases[:5] == ["center_hold"] * 5 and phases[5:10] == ["delay"] * 5
+    assert trial.update(10 * BIN_S, at_center).phase == "reach"
+    statuses = [trial.update(n * BIN_S, at_target) for n in range(11, 16)]
+    assert [s.phase for s in statuses] == ["target_hold"] * 4 + ["success"]
+    assert [s.succeeded_now for s in statuses] == [False] * 4 + [True]
+    np.testing.assert_array_equal(statuses[-1].goal, trial.target)
+
+
+def test_leaving_the_target_restarts_the_hold():
+    config = EnvConfig(center_hold_s=0.0, delay_s=(0.0, 0.0), hold_s=0.06)
+    trial = CenterOutTask(config).new_trial(np.random.default_rng(1))
+    inside, outside = trial.target, trial.target + 0.05
+    for n, where in enumerate([inside, inside, outside, inside, inside]):
+        assert not trial.update(n * BIN_S, where).success
+    assert trial.update(5 * BIN_S, inside).success
+
+
+def test_circle_path_starts_at_rest_at_the_centre_and_reaches_its_radius():
+    path = CirclePath(radius_m=0.06, period_s=4.0, ramp_s=1.0, phase_rad=0.3)
+    points = path(np.array([0.0, BIN_S, 1.0, 2.5]))
+    assert np.linalg.norm(points[0]) == 0 and np.linalg.norm(points[1]) < 1e-5
+    np.testing.assert_allclose(np.linalg.norm(points[2:], axis=1), 0.06)
+
+
+def test_track_success_is_the_fraction_on_target():
+    config = EnvConfig(task="track", track_ramp_s=0.0, hold_s=0.1, track_success_fraction=0.5)
+    trial = TrackTask(config).new_trial(np.random.default_rng(2))
+    for n in range(10):
+        target = trial.path(np.array([n * BIN_S]))[0]
+        status = trial.update(n * BIN_S, target if n % 2 == 0 else target + 1.0)
+    assert status.phase == "track" and status.success
+    assert trial.on_steps == 5 and trial.tracked_steps == 10
+
+
+def test_reward_is_the_plain_sum_of_named_terms():
+    config = EnvConfig()
+    terms = reward_terms(config, 0.03, True, np.array([0.3, -0.4], dtype=np.float32))
+    assert tuple(terms) == REWARD_TERMS
+    assert terms["distance"] == -config.distance_weight * 0.03
+    assert terms["success"] == config.success_reward
+    assert total_reward(terms) == sum(terms.values())
+
+
+def test_policies():
+    info = {"intended_velocity": np.array([0.1, -0.2])}
+    action = OraclePolicy().act(np.zeros(4), info)
+    assert action.dtype == np.float32 and np.allclose(action, [0.1, -0.2])
+    first = RandomPolicy(seed=3).act(None, info)
+    np.testing.assert_array_equal(first, RandomPolicy(seed=3).act(None, info))
+    assert np.all(np.abs(first) <= 1.5)
