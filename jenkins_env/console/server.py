@@ -1,0 +1,191 @@
+"""``jenkins console``: serve the web console that runs the encoder in the browser.
+
+The page (``static/``) loads the exported ONNX encoder and decoder (``--models``, default the
+shipped ``models/onnx/``) into onnxruntime-web, which this server also serves from the
+console's ``node_modules`` (install it once with ``npm ci --prefix <console folder>``). Nothing
+is fetched from the network at run time.
+
+Only three roots are served, under fixed URL prefixes: ``/static/`` (the page's files),
+``/models/`` (the ONNX folder) and ``/ort/`` (onnxruntime-web's ``dist/``); ``/`` is the page
+and ``/status.json`` says what is installed. Every other path, and any path whose decoded form
+leaves its root (``..``, ``%2e%2e``, symlinks out), is a 404.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import threading
+from http import HTTPStatus
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+from pathlib import Path
+from urllib.parse import unquote, urlsplit
+
+from jenkins_env.cli_output import add_json_flag, emit, fail
+from jenkins_env.resources import model_path
+
+CONSOLE_DIR = Path(__file__).resolve().parent
+STATIC_DIR = CONSOLE_DIR / "static"
+ORT_DIST_DIR = CONSOLE_DIR / "node_modules" / "onnxruntime-web" / "dist"
+MODEL_FILES = ("encoder.onnx", "encoder.json", "decoder.onnx", "decoder.json")
+
+MIME_TYPES = {
+    ".html": "text/html; charset=utf-8",
+    ".js": "text/javascript; charset=utf-8",
+    ".mjs": "text/javascript; charset=utf-8",
+    ".css": "text/css; charset=utf-8",
+    ".json": "application/json",
+    ".map": "application/json",
+    ".wasm": "application/wasm",
+    ".onnx": "application/octet-stream",
+    ".png": "image/png",
+    ".svg": "image/svg+xml",
+    ".ico": "image/x-icon",
+}
+
+
+def install_command() -> str:
+    """The one command that installs the console's front-end dependencies."""
+    return f"npm ci --prefix {CONSOLE_DIR}"
+
+
+def default_models_dir() -> Path:
+    """The shipped ONNX exports (``models/onnx/`` inside the package)."""
+    return model_path("onnx")
+
+
+def resolve_inside(root: Path, relative: str) -> Path | None:
+    """The file ``relative`` (already URL-decoded) names under ``root``, or None if it escapes."""
+    parts = relative.split("/")
+    if any(part in ("", ".", "..") or "\\" in part or "\x00" in part for part in parts):
+        return None
+    root = root.resolve()
+    candidate = root.joinpath(*parts).resolve()
+    if not candidate.is_relative_to(root) or not candidate.is_file():
+        return None
+    return candidate
+
+
+class ConsoleServer(ThreadingHTTPServer):
+    """The console's HTTP server; ``roots`` maps URL prefixes to the folders served under them."""
+
+    daemon_threads = True
+
+    def __init__(self, address: tuple[str, int], models_dir: Path, ort_dir: Path = ORT_DIST_DIR):
+        self.models_dir = Path(models_dir)
+        self.ort_dir = Path(ort_dir)
+        self.roots = {"static": STATIC_DIR, "models": self.models_dir, "ort": self.ort_dir}
+        self.requests_served = 0
+        self._count_lock = threading.Lock()
+        super().__init__(address, ConsoleHandler)
+
+    @property
+    def url(self) -> str:
+        host, port = self.server_address[:2]
+        return f"http://{host}:{port}/"
+
+    def status(self) -> dict:
+        """What the page needs to know before it loads anything (shown as errors there)."""
+        return {
+            "ort_installed": (self.ort_dir / "ort.wasm.min.mjs").is_file(),
+            "install_command": install_command(),
+            "models_dir": str(self.models_dir),
+            "missing_models": [n for n in MODEL_FILES if not (self.models_dir / n).is_file()],
+        }
+
+    def count_request(self) -> None:
+        with self._count_lock:
+            self.requests_served += 1
+
+
+class ConsoleHandler(BaseHTTPRequestHandler):
+    server: ConsoleServer
+
+    def log_message(self, format, *args):  # noqa: A002 - the base class's name
+        """Quiet: the console is interactive, request logs would bury its own messages."""
+
+    def do_HEAD(self):
+        self._respond(send_body=False)
+
+    def do_GET(self):
+        self._respond(send_body=True)
+
+    def _respond(self, send_body: bool) -> None:
+        self.server.count_request()
+        path = unquote(urlsplit(self.path).path)
+        if path in ("/", "/index.html"):
+            self._send_file(STATIC_DIR / "index.html", send_body)
+        elif path == "/status.json":
+            body = json.dumps(self.server.status()).encode()
+            self._send(HTTPStatus.OK, MIME_TYPES[".json"], body, send_body)
+        else:
+            prefix, _, rest = path.lstrip("/").partition("/")
+            root = self.server.roots.get(prefix)
+            target = resolve_inside(root, rest) if root is not None and rest else None
+            if target is None:
+                self._send(HTTPStatus.NOT_FOUND, "text/plain", b"not found\n", send_body)
+            else:
+                self._send_file(target, send_body)
+
+    def _send_file(self, path: Path, send_body: bool) -> None:
+        mime = MIME_TYPES.get(path.suffix.lower(), "application/octet-stream")
+        self._send(HTTPStatus.OK, mime, path.read_bytes(), send_body)
+
+    def _send(self, status: HTTPStatus, mime: str, body: bytes, send_body: bool) -> None:
+        self.send_response(status)
+        self.send_header("Content-Type", mime)
+        self.send_header("Content-Length", str(len(body)))
+        self.send_header("Cache-Control", "no-store")
+        self.send_header("X-Content-Type-Options", "nosniff")
+        self.end_headers()
+        if send_body:
+            self.wfile.write(body)
+
+
+def main(argv: list[str], prog: str) -> int:
+    parser = argparse.ArgumentParser(
+        prog=prog,
+        description="Serve the web console: a joystick drives the exported encoder in your browser.",
+    )
+    parser.add_argument("--host", default="127.0.0.1", help="address to bind (default: loopback)")
+    parser.add_argument("--port", type=int, default=8050, help="port (0 picks a free one)")
+    parser.add_argument(
+        "--models",
+        type=Path,
+        default=None,
+        help="folder from `jenkins export-onnx` (default: shipped)",
+    )
+    add_json_flag(parser)
+    args = parser.parse_args(argv)
+
+    models_dir = args.models if args.models is not None else default_models_dir()
+    if not models_dir.is_dir():
+        return fail(
+            f"models folder {models_dir} does not exist; write one with "
+            "`jenkins export-onnx --out DIR` and pass --models DIR",
+            args.json,
+        )
+    try:
+        server = ConsoleServer((args.host, args.port), models_dir)
+    except OSError as exc:
+        return fail(
+            f"cannot listen on {args.host}:{args.port} ({exc}); pass another --port", args.json
+        )
+
+    status = server.status()
+    if not status["ort_installed"]:
+        print(
+            f"warning: onnxruntime-web is not installed; run `{install_command()}`", file=sys.stderr
+        )
+    if status["missing_models"]:
+        print(f"warning: {models_dir} lacks {', '.join(status['missing_models'])}", file=sys.stderr)
+    print(f"jenkins console: open {server.url} (Ctrl-C stops)", file=sys.stderr, flush=True)
+    try:
+        server.serve_forever()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        server.server_close()
+    emit({"url": server.url, "requests_served": server.requests_served, **status}, args.json)
+    return 0

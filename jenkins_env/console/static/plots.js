@@ -1,0 +1,151 @@
+// Canvas views: a scrolling spike raster, rolling traces, and the cursor plane.
+
+const BLUE = "#2563eb";
+const ORANGE = "#ea7a12";
+
+// Units top to bottom, one column per bin, newest at the right; darker = more spikes.
+export class Raster {
+  constructor(canvas, nUnits) {
+    this.canvas = canvas;
+    this.ctx = canvas.getContext("2d");
+    this.nUnits = nUnits;
+    this.rowPx = Math.max(1, Math.floor(canvas.height / nUnits));
+    this.colPx = 2;
+    this.clear();
+  }
+
+  clear() {
+    this.ctx.fillStyle = "#fbfbfd";
+    this.ctx.fillRect(0, 0, this.canvas.width, this.canvas.height);
+  }
+
+  push(counts) {
+    const { ctx, canvas, colPx, rowPx } = this;
+    const x = canvas.width - colPx;
+    ctx.drawImage(canvas, colPx, 0, x, canvas.height, 0, 0, x, canvas.height);
+    ctx.fillStyle = "#fbfbfd";
+    ctx.fillRect(x, 0, colPx, canvas.height);
+    for (let u = 0; u < this.nUnits; u++) {
+      const c = counts[u];
+      if (c <= 0) continue;
+      ctx.fillStyle = `rgba(17, 24, 39, ${Math.min(1, 0.35 + 0.22 * c)})`;
+      ctx.fillRect(x, u * rowPx, colPx, rowPx);
+    }
+  }
+}
+
+// Rolling line plot of a few series over the last `length` bins; `range` = [min, max].
+export class Trace {
+  constructor(canvas, series, range, length = 250) {
+    this.canvas = canvas;
+    this.ctx = canvas.getContext("2d");
+    this.series = series; // [{color, dash}]
+    this.range = range;
+    this.length = length;
+    this.clear();
+  }
+
+  clear() {
+    this.data = this.series.map(() => []);
+  }
+
+  push(values) {
+    values.forEach((v, i) => {
+      const d = this.data[i];
+      d.push(v);
+      if (d.length > this.length) d.shift();
+    });
+  }
+
+  draw() {
+    const { ctx, canvas, range } = this;
+    const [lo, hi] = range;
+    const y = (v) => canvas.height - ((Math.min(hi, Math.max(lo, v)) - lo) / (hi - lo)) * canvas.height;
+    ctx.clearRect(0, 0, canvas.width, canvas.height);
+    if (lo < 0 && hi > 0) {
+      ctx.strokeStyle = "#d0d5dd";
+      ctx.setLineDash([]);
+      ctx.beginPath();
+      ctx.moveTo(0, y(0));
+      ctx.lineTo(canvas.width, y(0));
+      ctx.stroke();
+    }
+    const dx = canvas.width / (this.length - 1);
+    this.series.forEach((s, i) => {
+      const d = this.data[i];
+      if (d.length < 2) return;
+      ctx.strokeStyle = s.color;
+      ctx.setLineDash(s.dash || []);
+      ctx.lineWidth = 1.5;
+      ctx.beginPath();
+      const x0 = canvas.width - (d.length - 1) * dx;
+      d.forEach((v, j) => (j ? ctx.lineTo(x0 + j * dx, y(v)) : ctx.moveTo(x0, y(v))));
+      ctx.stroke();
+    });
+    ctx.setLineDash([]);
+  }
+}
+
+export function velocityTrace(canvas, maxSpeed) {
+  return new Trace(
+    canvas,
+    [
+      { color: BLUE }, { color: ORANGE },
+      { color: BLUE, dash: [4, 3] }, { color: ORANGE, dash: [4, 3] },
+    ],
+    [-maxSpeed, maxSpeed],
+  );
+}
+
+// The reach plane seen from above: decoded cursor (dot with a trail) and joystick cursor (ring).
+export class CursorView {
+  constructor(canvas, extentM) {
+    this.canvas = canvas;
+    this.ctx = canvas.getContext("2d");
+    this.extent = extentM;
+    this.trail = [];
+  }
+
+  clear() {
+    this.trail = [];
+  }
+
+  #px([x, y]) {
+    const { width, height } = this.canvas;
+    const s = width / (2 * this.extent);
+    return [width / 2 + x * s, height / 2 - y * s];
+  }
+
+  draw(decoded, intended) {
+    const { ctx, canvas } = this;
+    ctx.clearRect(0, 0, canvas.width, canvas.height);
+    ctx.strokeStyle = "#e4e7ec";
+    for (const frac of [0.25, 0.5, 0.75]) {
+      ctx.beginPath();
+      ctx.moveTo(canvas.width * frac, 0);
+      ctx.lineTo(canvas.width * frac, canvas.height);
+      ctx.moveTo(0, canvas.height * frac);
+      ctx.lineTo(canvas.width, canvas.height * frac);
+      ctx.stroke();
+    }
+    this.trail.push(decoded.slice());
+    if (this.trail.length > 100) this.trail.shift();
+    ctx.strokeStyle = "#93b4f5";
+    ctx.beginPath();
+    this.trail.forEach((p, i) => (i ? ctx.lineTo(...this.#px(p)) : ctx.moveTo(...this.#px(p))));
+    ctx.stroke();
+    ctx.strokeStyle = ORANGE;
+    ctx.lineWidth = 2;
+    ctx.beginPath();
+    ctx.arc(...this.#px(intended), 9, 0, 2 * Math.PI);
+    ctx.stroke();
+    ctx.lineWidth = 1;
+    ctx.fillStyle = BLUE;
+    ctx.beginPath();
+    ctx.arc(...this.#px(decoded), 7, 0, 2 * Math.PI);
+    ctx.fill();
+    ctx.fillStyle = "#667085";
+    ctx.font = "11px system-ui";
+    ctx.fillText(`±${(this.extent * 100).toFixed(0)} cm`, 6, 14);
+  }
+}
