@@ -1,0 +1,146 @@
+"""A velocity-tuned encoder fit by regression: a fast baseline and the fallback encoder.
+
+Each unit's rate in a bin is ``exp(w . features(look-ahead) + b)``: the features are the
+normalised planned velocity and speed seen through a few raised-cosine bumps over the 40
+look-ahead bins, so every unit gets its own lead. Counts are negative-binomial with a
+per-unit dispersion matched to the data (Poisson where the data are not over-dispersed).
+The weights come from a ridge-regularised Poisson GLM solved by Newton steps (IRLS).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from jenkins_env.checkpoint import Checkpoint
+from jenkins_env.constants import BIN_S, COUNT_CLASSES, LOOKAHEAD_BINS
+from jenkins_env.encoders.base import Encoder
+
+KIND = "encoder/analytic"
+N_BASIS = 5
+
+
+def lead_basis(n_basis: int = N_BASIS, bins: int = LOOKAHEAD_BINS) -> np.ndarray:
+    """Raised-cosine bumps (n_basis, bins) tiling the look-ahead, each summing to one."""
+    centres = np.linspace(0, bins - 1, n_basis)
+    width = (bins - 1) / max(n_basis - 1, 1)
+    t = np.arange(bins)[None, :]
+    phase = np.clip((t - centres[:, None]) / width * np.pi, -np.pi, np.pi)
+    bumps = 0.5 * (1 + np.cos(phase))
+    return bumps / bumps.sum(axis=1, keepdims=True)
+
+
+def tuning_features(lookahead: np.ndarray, velocity_std: np.ndarray) -> np.ndarray:
+    """Features (N, 3 * n_basis + 1) of look-aheads (N, 40, 2) m/s; the last column is 1."""
+    v = np.asarray(lookahead, dtype=np.float64) / velocity_std
+    basis = lead_basis(bins=v.shape[1])
+    vel = np.einsum("kt,ntd->nkd", basis, v).reshape(len(v), -1)
+    speed = basis @ np.linalg.norm(v, axis=2).T
+    return np.concatenate([vel, speed.T, np.ones((len(v), 1))], axis=1)
+
+
+def fit_poisson_glm(x: np.ndarray, y: np.ndarray, ridge: float = 1.0, iterations: int = 8):
+    """Weights (units, features) of ``log E[y] = x @ w`` by Newton steps; ``x`` (T, F), ``y`` (T, U)."""
+    n_units = y.shape[1]
+    weights = np.zeros((n_units, x.shape[1]))
+    weights[:, -1] = np.log(np.maximum(y.mean(axis=0), 1e-3))
+    penalty = ridge * np.eye(x.shape[1])
+    penalty[-1, -1] = 0.0
+    for _ in range(iterations):
+        rate = np.exp(np.clip(x @ weights.T, -20, 5))
+        gradient = (y - rate).T @ x - weights @ penalty
+        for unit in range(n_units):
+            hessian = (x * rate[:, unit, None]).T @ x + penalty
+            weights[unit] += np.linalg.solve(hessian, gradient[unit])
+    return weights
+
+
+def count_class_probs(rate: np.ndarray, alpha: np.ndarray) -> np.ndarray:
+    """Probabilities (..., U, 9) of 0..7 and 8+ spikes, negative-binomial(mean, 1/alpha).
+
+    ``alpha`` (U,) is the over-dispersion (variance = mean + alpha mean^2); 0 gives Poisson.
+    """
+    probs = np.empty((*rate.shape, COUNT_CLASSES))
+    alpha = np.broadcast_to(alpha, rate.shape)
+    poisson = alpha < 1e-6
+    r = np.where(poisson, 1.0, 1.0 / np.maximum(alpha, 1e-6))
+    p_keep = np.where(poisson, 0.0, rate / (r + rate))
+    probs[..., 0] = np.where(poisson, np.exp(-rate), (r / (r + rate)) ** r)
+    for k in range(COUNT_CLASSES - 2):
+        ratio = np.where(poisson, rate / (k + 1), (k + r) / (k + 1) * p_keep)
+        probs[..., k + 1] = probs[..., k] * ratio
+    probs[..., -1] = np.clip(1.0 - probs[..., :-1].sum(axis=-1), 0.0, 1.0)
+    return probs
+
+
+class AnalyticEncoder(Encoder):
+    """Velocity-tuned negative-binomial units with a learned look-ahead lead (no history)."""
+
+    def __init__(self, weights: np.ndarray, alpha: np.ndarray, velocity_std, card: dict):
+        super().__init__(len(weights), card)
+        self.weights = np.asarray(weights, dtype=np.float64)
+        self.alpha = np.asarray(alpha, dtype=np.float64)
+        self.velocity_std = np.asarray(velocity_std, dtype=np.float64)
+
+    @classmethod
+    def fit(cls, counts, velocity, trial_starts=None, *, ridge: float = 1.0, card=None):
+        """Fit to binned counts (T, U) and hand velocity (T, 2) m/s of ``bin_s`` bins."""
+        from jenkins_env.encoders.lookahead import lookahead_windows
+
+        counts = np.asarray(counts, dtype=np.float64)
+        velocity = np.asarray(velocity, dtype=np.float64)
+        if counts.ndim != 2 or len(counts) != len(velocity):
+            raise ValueError(
+                f"counts (T, U) and velocity (T, 2) must cover the same bins, got {counts.shape} "
+                f"and {velocity.shape}"
+            )
+        velocity_std = velocity.std(axis=0) + 1e-9
+        x = tuning_features(lookahead_windows(velocity, trial_starts), velocity_std)
+        weights = fit_poisson_glm(x, counts, ridge=ridge)
+        rate = np.exp(np.clip(x @ weights.T, -20, 5))
+        excess = ((counts - rate) ** 2 - rate).sum(axis=0)
+        alpha = np.maximum(excess / np.maximum((rate**2).sum(axis=0), 1e-12), 0.0)
+        card = {
+            "kind": KIND,
+            "n_units": int(counts.shape[1]),
+            "bin_s": BIN_S,
+            "lookahead_bins": LOOKAHEAD_BINS,
+            "n_basis": N_BASIS,
+            "ridge": ridge,
+            "velocity_std": velocity_std.tolist(),
+            **(card or {}),
+        }
+        return cls(weights, alpha, velocity_std, card)
+
+    @classmethod
+    def from_checkpoint(cls, checkpoint: Checkpoint):
+        w = checkpoint.weights
+        return cls(
+            w["weights"].numpy(),
+            w["alpha"].numpy(),
+            checkpoint.card["velocity_std"],
+            checkpoint.card,
+        )
+
+    def to_checkpoint(self) -> Checkpoint:
+        return Checkpoint(
+            card=self.card,
+            weights={
+                "weights": torch.as_tensor(self.weights),
+                "alpha": torch.as_tensor(self.alpha),
+            },
+        )
+
+    def rates(self, lookahead: np.ndarray) -> np.ndarray:
+        """Expected counts per bin (N, U) for look-aheads (N, 40, 2) m/s."""
+        x = tuning_features(lookahead, self.velocity_std)
+        return np.exp(np.clip(x @ self.weights.T, -20, 5))
+
+    def _reset_all(self, n_streams: int) -> None:
+        """Nothing to clear: the rates depend on the look-ahead only."""
+
+    def _reset_some(self, indices: np.ndarray) -> None:
+        """Nothing to clear: the rates depend on the look-ahead only."""
+
+    def _class_probs(self, prev_counts: np.ndarray, lookahead: np.ndarray) -> np.ndarray:
+        return count_class_probs(self.rates(lookahead), self.alpha)

@@ -1,0 +1,183 @@
+"""Encoder model, streaming cache, sampling, analytic fit and loading (on arrays made here)."""
+
+import numpy as np
+import pytest
+import torch
+
+from jenkins_env.encoders import AnalyticEncoder, TransformerEncoder, load_encoder
+from jenkins_env.encoders.lookahead import lookahead_windows
+from jenkins_env.encoders.model import SpikeTransformer, TransformerConfig, empty_cache
+from jenkins_env.encoders.sampling import sample_counts
+from jenkins_env.errors import CheckpointError
+from jenkins_env.train.encoder import TokenStream, TrainConfig, evaluate, train_transformer
+
+N_UNITS = 12
+
+
+def toy_session(n_bins=3000, n_units=N_UNITS, lead=5, seed=0):
+    """Smooth random hand velocity (m/s) and Poisson units cosine-tuned to it ``lead`` bins ahead."""
+    rng = np.random.default_rng(seed)
+    noise = rng.normal(size=(n_bins + lead, 2))
+    kernel = np.hanning(25) / np.hanning(25).sum()
+    velocity = np.stack([np.convolve(noise[:, d], kernel, "same") for d in range(2)], 1) * 0.5
+    angles = rng.uniform(0, 2 * np.pi, n_units)
+    tuning = np.stack([np.cos(angles), np.sin(angles)], 1) * 8.0
+    base = np.log(rng.uniform(0.2, 1.0, n_units))
+    log_rate = base + velocity[lead:] @ tuning.T
+    counts = rng.poisson(np.exp(log_rate))
+    return counts, velocity[:n_bins], np.exp(log_rate), tuning
+
+
+def tiny_model(context=8, seed=0):
+    torch.manual_seed(seed)
+    cfg = TransformerConfig(n_units=N_UNITS, d_model=32, n_layers=2, n_heads=4, context=context)
+    return SpikeTransformer(cfg).eval()
+
+
+def tiny_card(model):
+    return {"kind": "encoder/transformer", "n_units": N_UNITS, "config": model.cfg.to_dict()}
+
+
+def test_tiny_model_loss_falls():
+    counts, velocity, _, _ = toy_session()
+    train = TokenStream.from_arrays(counts[:2400], velocity[:2400])
+    val = TokenStream.from_arrays(counts[2400:], velocity[2400:])
+    cfg = TransformerConfig(n_units=N_UNITS, d_model=32, n_layers=2, n_heads=4, context=16)
+    untrained = evaluate(SpikeTransformer(cfg), val, "cpu")["loss"]
+    model, history, summary = train_transformer(
+        cfg, TrainConfig(epochs=6, batch_size=8, lr=3e-3, sampled_fraction=0.25), train, val
+    )
+    assert summary["epochs_run"] == 6
+    assert history[-1]["train_loss"] < history[0]["train_loss"]
+    assert evaluate(model, val, "cpu")["loss"] < 0.8 * untrained
+
+
+def test_streaming_matches_full_sliding_window_forward():
+    """The cache holds the last ``context`` tokens exactly, long after the window has slid."""
+    model = tiny_model(context=8)
+    rng = np.random.default_rng(1)
+    steps = 40
+    counts = torch.as_tensor(rng.poisson(1.0, (2, steps, N_UNITS)), dtype=torch.float32)
+    ahead = torch.as_tensor(rng.normal(0, 0.1, (2, steps, 40, 2)), dtype=torch.float32)
+    with torch.no_grad():
+        full = model(counts, ahead)
+        cache = empty_cache(model.cfg, 2)
+        streamed = []
+        for t in range(steps):
+            logits, *cache = model.step(counts[:, t], ahead[:, t], *cache)
+            streamed.append(logits)
+    torch.testing.assert_close(torch.stack(streamed, 1), full, atol=1e-5, rtol=0)
+
+
+def test_window_limits_what_the_model_sees():
+    model = tiny_model(context=8)
+    rng = np.random.default_rng(2)
+    counts = torch.as_tensor(rng.poisson(1.0, (1, 30, N_UNITS)), dtype=torch.float32)
+    ahead = torch.zeros(1, 30, 40, 2)
+    changed = counts.clone()
+    changed[0, :15] = 5.0  # the last token sees 2 layers x 7 bins back: tokens 15..29
+    with torch.no_grad():
+        torch.testing.assert_close(model(counts, ahead)[0, -1], model(changed, ahead)[0, -1])
+
+
+def test_batched_equals_single_streams_and_reset_streams():
+    model = tiny_model()
+    ahead = np.random.default_rng(3).normal(0, 0.2, (30, 3, 40, 2)).astype(np.float32)
+    batched = TransformerEncoder(model, tiny_card(model))
+    batched.reset(3)
+    rngs = [np.random.default_rng(10 + i) for i in range(3)]
+    out = np.stack([batched.step(ahead[t], rngs) for t in range(30)])
+    for i in range(3):
+        single = TransformerEncoder(model, tiny_card(model))
+        single.reset(1)
+        rng = [np.random.default_rng(10 + i)]
+        alone = np.stack([single.step(ahead[t, i : i + 1], rng)[0] for t in range(30)])
+        np.testing.assert_array_equal(out[:, i], alone)
+    assert out.dtype == np.int64 and out.shape == (30, 3, N_UNITS)
+
+    batched.reset_streams([1])
+    fresh = TransformerEncoder(model, tiny_card(model))
+    fresh.reset(1)
+    rngs = [np.random.default_rng(99 + i) for i in range(3)]
+    after = batched.step(ahead[0], rngs)
+    np.testing.assert_array_equal(
+        after[1], fresh.step(ahead[0, 1:2], [np.random.default_rng(100)])[0]
+    )
+    np.testing.assert_allclose(fresh.last_probs[0], batched.last_probs[1], atol=1e-6)
+
+
+def test_sampling_is_inverse_cdf_with_one_uniform_per_unit():
+    probs = np.tile(np.array([0.5, 0.2, 0.1, 0.1, 0.05, 0.02, 0.01, 0.01, 0.01]), (1, 4000, 1))
+    rng = np.random.default_rng(0)
+    counts = sample_counts(probs, [rng])
+    freq = np.bincount(counts[0], minlength=9) / counts.size
+    np.testing.assert_allclose(freq, probs[0, 0], atol=0.03)
+    check = np.random.default_rng(0)
+    check.random(4000)
+    assert rng.random() == check.random()
+
+
+def test_step_rejects_bad_input():
+    model = tiny_model()
+    encoder = TransformerEncoder(model, tiny_card(model))
+    encoder.reset(2)
+    rngs = [np.random.default_rng(0), np.random.default_rng(1)]
+    with pytest.raises(ValueError, match="lookahead must have shape"):
+        encoder.step(np.zeros((2, 10, 2)), rngs)
+    with pytest.raises(ValueError, match="NaN"):
+        encoder.step(np.full((2, 40, 2), np.nan), rngs)
+    with pytest.raises(ValueError, match="one per stream"):
+        encoder.step(np.zeros((2, 40, 2)), rngs[:1])
+    with pytest.raises(ValueError, match="streams"):
+        encoder.reset_streams([5])
+
+
+def test_analytic_fit_recovers_tuning():
+    counts, velocity, true_rate, tuning = toy_session(n_bins=20000, lead=5)
+    encoder = AnalyticEncoder.fit(counts, velocity)
+    rate = encoder.rates(lookahead_windows(velocity))
+    for unit in range(N_UNITS):
+        assert np.corrcoef(rate[:, unit], true_rate[:, unit])[0, 1] > 0.9
+    # preferred direction: the rate-weighted mean velocity 5 bins ahead points along the tuning
+    ahead = lookahead_windows(velocity)[:, 5]
+    preferred = (rate.T @ ahead) / rate.sum(0)[:, None]
+    cosine = (preferred * tuning).sum(1) / np.linalg.norm(preferred, axis=1) / 8.0
+    assert cosine.min() > 0.95
+    assert np.all(encoder.alpha < 0.1)  # Poisson data: no over-dispersion fitted
+    encoder.reset(2)
+    out = encoder.step(
+        lookahead_windows(velocity)[:2], [np.random.default_rng(i) for i in range(2)]
+    )
+    assert out.shape == (2, N_UNITS) and out.dtype == np.int64
+
+
+def test_analytic_checkpoint_round_trip(tmp_path):
+    from jenkins_env.checkpoint import save_checkpoint
+
+    counts, velocity, _, _ = toy_session(n_bins=2000)
+    encoder = AnalyticEncoder.fit(counts, velocity)
+    loaded = load_encoder(save_checkpoint(tmp_path / "a", encoder.to_checkpoint()), n_units=N_UNITS)
+    ahead = lookahead_windows(velocity)[:50]
+    np.testing.assert_allclose(loaded.rates(ahead), encoder.rates(ahead))
+    with pytest.raises(CheckpointError, match="n_units"):
+        load_encoder(tmp_path / "a", n_units=N_UNITS + 1)
+
+
+def test_load_encoder_errors_and_fallback(tmp_path, monkeypatch):
+    with pytest.raises(CheckpointError, match="not a checkpoint"):
+        load_encoder(tmp_path)
+    with pytest.raises(CheckpointError, match="valid|shipped name"):
+        load_encoder(str(tmp_path / "missing"))
+    from jenkins_env import encoders
+
+    shipped = encoders.model_path
+
+    def no_transformer(name):
+        return tmp_path / "nothing" if name == "encoder" else shipped(name)
+
+    monkeypatch.setattr(encoders, "model_path", no_transformer)
+    if not (shipped("encoder_analytic") / "card.json").is_file():
+        pytest.skip("no shipped analytic encoder yet")
+    with pytest.warns(UserWarning, match="jenkins train encoder"):
+        fallback = load_encoder("transformer")
+    assert isinstance(fallback, AnalyticEncoder)

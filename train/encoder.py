@@ -1,0 +1,360 @@
+"""``jenkins train encoder``: fit the transformer (or the analytic) encoder to an NWB session.
+
+The transformer learns next-bin count classes from (previous counts, 40-bin look-ahead)
+tokens with cross-entropy, on windows of ``2 * context`` bins drawn at random from the
+chronological training split (trials back to back), under the same sliding attention window
+as streaming generation. A growing share of the input counts is replaced by the model's own
+samples (two-pass scheduled sampling), so the model learns to continue from what it
+generated, not only from recorded spiking: that is what keeps long closed-loop runs stable.
+Training stops after ``--epochs`` or ``--max-minutes``; the best validation epoch is saved.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import platform
+import sys
+import time
+from dataclasses import asdict, dataclass
+
+import numpy as np
+import torch
+from torch.nn import functional as F
+
+from jenkins_env.checkpoint import Checkpoint, command_line, save_checkpoint
+from jenkins_env.cli_output import add_json_flag, emit, fail
+from jenkins_env.constants import COUNT_CLASSES
+from jenkins_env.encoders.analytic import AnalyticEncoder, count_class_probs
+from jenkins_env.encoders.lookahead import lookahead_windows
+from jenkins_env.encoders.model import SpikeTransformer, TransformerConfig, class_targets
+from jenkins_env.errors import JenkinsError
+
+MACHINE_NOTE = (
+    "shipped weights: OMP_NUM_THREADS=1 (one core) on a shared 2-core CPU machine, no GPU; "
+    "the paper trained ~4 h on a 12 GB GPU on real data"
+)
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Optimisation settings (the paper: lr 5e-4, no weight decay)."""
+
+    epochs: int = 400
+    max_minutes: float = 22.0
+    batch_size: int = 16
+    lr: float = 5e-4
+    weight_decay: float = 0.0
+    sampled_fraction: float = 0.25
+    seed: int = 0
+    device: str = "cpu"
+
+    def __post_init__(self):
+        if self.epochs < 1 or self.batch_size < 1:
+            raise ValueError("epochs and batch_size must be positive")
+        if not self.max_minutes > 0 or not self.lr > 0:
+            raise ValueError("max_minutes and lr must be positive")
+        if not 0.0 <= self.sampled_fraction <= 1.0:
+            raise ValueError(f"sampled_fraction must be in [0, 1], got {self.sampled_fraction}")
+
+
+@dataclass
+class TokenStream:
+    """A split as one stream: inputs and targets for every bin, as tensors."""
+
+    prev_counts: torch.Tensor  # (T, U) counts of the bin before
+    lookahead: torch.Tensor  # (T, 40, 2) m/s
+    targets: torch.Tensor  # (T, U) class indices
+
+    @classmethod
+    def from_arrays(cls, counts, velocity) -> TokenStream:
+        counts = torch.as_tensor(np.asarray(counts), dtype=torch.float32)
+        prev = torch.cat([torch.zeros_like(counts[:1]), counts[:-1]])
+        ahead = torch.as_tensor(lookahead_windows(velocity))
+        return cls(prev, ahead, class_targets(counts))
+
+    def __len__(self) -> int:
+        return len(self.targets)
+
+    def windows(self, starts: torch.Tensor, length: int, device):
+        idx = starts[:, None] + torch.arange(length)
+        return (
+            self.prev_counts[idx].to(device),
+            self.lookahead[idx].to(device),
+            self.targets[idx].to(device),
+        )
+
+
+def class_metrics(log_probs: torch.Tensor, targets: torch.Tensor) -> dict:
+    """Cross-entropy (nats per unit-bin) and accuracy per true class of log-probs (..., U, 9)."""
+    flat = log_probs.reshape(-1, COUNT_CLASSES)
+    truth = targets.reshape(-1)
+    loss = F.nll_loss(flat, truth).item()
+    hit = flat.argmax(-1) == truth
+    per_class = {}
+    for k in range(COUNT_CLASSES):
+        chosen = truth == k
+        label = f"{k}+" if k == COUNT_CLASSES - 1 else str(k)
+        per_class[label] = float(hit[chosen].float().mean()) if chosen.any() else None
+    return {"loss": loss, "accuracy": float(hit.float().mean()), "accuracy_per_class": per_class}
+
+
+def marginal_loss(train: TokenStream, val: TokenStream) -> float:
+    """Cross-entropy of each unit's training class histogram on ``val`` (a no-model baseline)."""
+    hist = F.one_hot(train.targets, COUNT_CLASSES).float().mean(0) + 1e-6
+    log_p = (hist / hist.sum(-1, keepdim=True)).log()
+    return float(-log_p.gather(1, val.targets.T).mean())
+
+
+@torch.no_grad()
+def evaluate(model: SpikeTransformer, stream: TokenStream, device) -> dict:
+    """Teacher-forced metrics over consecutive windows of ``2 * context`` bins."""
+    model.eval()
+    length = 2 * model.cfg.context
+    starts = torch.arange(0, len(stream) - length + 1, length)
+    logps, targets = [], []
+    for chunk in starts.split(64):
+        prev, ahead, target = stream.windows(chunk, length, device)
+        logps.append(torch.log_softmax(model(prev, ahead), -1).cpu())
+        targets.append(target.cpu())
+    return class_metrics(torch.cat(logps), torch.cat(targets))
+
+
+def mix_in_samples(model, prev, ahead, fraction: float):
+    """Replace a ``fraction`` of the input bins by counts the model samples for those bins."""
+    with torch.no_grad():
+        logits = model(prev, ahead)
+        sampled = torch.distributions.Categorical(logits=logits).sample().float()
+    shifted = torch.cat([prev[:, :1], sampled[:, :-1]], dim=1)
+    replace = torch.rand(prev.shape[:2] + (1,), device=prev.device) < fraction
+    return torch.where(replace, shifted, prev)
+
+
+def train_transformer(model_cfg, cfg: TrainConfig, train: TokenStream, val: TokenStream, log=None):
+    """Train; return ``(model, history, summary)`` with the best-validation weights loaded."""
+    torch.manual_seed(cfg.seed)
+    generator = torch.Generator().manual_seed(cfg.seed)
+    device = torch.device(cfg.device)
+    model = SpikeTransformer(model_cfg)
+    velocity = train.lookahead[:, 0]
+    model.set_velocity_stats(velocity.mean(0), velocity.std(0))
+    model.to(device)
+    optimiser = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    length = 2 * model_cfg.context
+    if len(train) <= length or len(val) < length:
+        raise JenkinsError(
+            f"the training ({len(train)} bins) and validation ({len(val)} bins) splits must be "
+            f"longer than {length} bins (2 x context); use more trials or a smaller --context"
+        )
+    steps_per_epoch = max(1, len(train) // (length * cfg.batch_size))
+    budget_s = cfg.max_minutes * 60.0
+    warmup_steps = min(200, max(1, cfg.epochs * steps_per_epoch // 10))
+    started = time.monotonic()
+    best, best_state, history, step = math.inf, None, [], 0
+    for epoch in range(1, cfg.epochs + 1):
+        model.train()
+        losses = []
+        for _ in range(steps_per_epoch):
+            progress = max(
+                step / (cfg.epochs * steps_per_epoch), (time.monotonic() - started) / budget_s
+            )
+            warm = min(1.0, (step + 1) / warmup_steps)
+            for group in optimiser.param_groups:
+                group["lr"] = (
+                    cfg.lr * warm * (0.1 + 0.9 * 0.5 * (1 + math.cos(math.pi * min(progress, 1.0))))
+                )
+            starts = torch.randint(0, len(train) - length, (cfg.batch_size,), generator=generator)
+            prev, ahead, target = train.windows(starts, length, device)
+            fraction = cfg.sampled_fraction * min(1.0, 2.0 * progress)
+            if fraction > 0:
+                prev = mix_in_samples(model, prev, ahead, fraction)
+            logits = model(prev, ahead)
+            loss = F.cross_entropy(logits.reshape(-1, COUNT_CLASSES), target.reshape(-1))
+            optimiser.zero_grad(set_to_none=True)
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
+            optimiser.step()
+            losses.append(loss.item())
+            step += 1
+        metrics = evaluate(model, val, device)
+        minutes = (time.monotonic() - started) / 60
+        history.append(
+            {
+                "epoch": epoch,
+                "train_loss": float(np.mean(losses)),
+                "val_loss": metrics["loss"],
+                "minutes": minutes,
+            }
+        )
+        if log:
+            log(
+                f"epoch {epoch}: train {np.mean(losses):.4f} val {metrics['loss']:.4f} ({minutes:.1f} min)"
+            )
+        if metrics["loss"] < best:
+            best = metrics["loss"]
+            best_state = {k: v.detach().cpu().clone() for k, v in model.state_dict().items()}
+        if minutes >= cfg.max_minutes:
+            break
+    model.load_state_dict(best_state)
+    model.to("cpu").eval()
+    summary = {
+        "epochs_run": len(history),
+        "steps": step,
+        "minutes": (time.monotonic() - started) / 60,
+        "best_epoch": int(np.argmin([h["val_loss"] for h in history]) + 1),
+    }
+    return model, history, summary
+
+
+def machine_description(device: str) -> str:
+    gpu = (
+        torch.cuda.get_device_name(0)
+        if device.startswith("cuda") and torch.cuda.is_available()
+        else "none"
+    )
+    return (
+        f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPU cores visible, "
+        f"{torch.get_num_threads()} torch threads, GPU: {gpu}"
+    )
+
+
+def data_card(session, path) -> dict:
+    return {
+        "path": str(path),
+        "source": session.source,
+        "fingerprint": session.fingerprint,
+        "n_trials": session.n_trials,
+        "n_bins": session.n_bins,
+    }
+
+
+def build_parser(prog: str) -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
+    parser.add_argument(
+        "--nwb", help="NWB session to train on (default: the embedded synthetic one)"
+    )
+    parser.add_argument("--out", help="checkpoint folder (default: ./encoder_checkpoint)")
+    parser.add_argument("--model", choices=("transformer", "analytic"), default="transformer")
+    parser.add_argument("--epochs", type=int, default=TrainConfig.epochs)
+    parser.add_argument("--max-minutes", type=float, default=TrainConfig.max_minutes)
+    parser.add_argument("--device", default="cpu", help="cpu, cuda or cuda:N")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--batch-size", type=int, default=TrainConfig.batch_size)
+    parser.add_argument("--lr", type=float, default=TrainConfig.lr)
+    parser.add_argument(
+        "--sampled-fraction",
+        type=float,
+        default=TrainConfig.sampled_fraction,
+        help="final share of input bins replaced by the model's own samples",
+    )
+    parser.add_argument("--d-model", type=int, default=TransformerConfig.d_model)
+    parser.add_argument("--layers", type=int, default=TransformerConfig.n_layers)
+    parser.add_argument("--heads", type=int, default=TransformerConfig.n_heads)
+    parser.add_argument(
+        "--context", type=int, default=TransformerConfig.context, help="attention window in bins"
+    )
+    parser.add_argument("--dropout", type=float, default=TransformerConfig.dropout)
+    add_json_flag(parser)
+    return parser
+
+
+def main(argv: list[str], prog: str = "jenkins train encoder") -> int:
+    args = build_parser(prog).parse_args(argv)
+    from jenkins_env.data import default_session_path, read_session, split_session
+
+    try:
+        path = args.nwb or default_session_path()
+        session = read_session(path)
+        splits = split_session(session)
+        if args.device.startswith("cuda") and not torch.cuda.is_available():
+            raise JenkinsError(
+                "--device cuda was given but torch sees no CUDA GPU; use --device cpu"
+            )
+        log = None if args.json else (lambda line: print(line, file=sys.stderr, flush=True))
+        common = {
+            "n_units": session.n_units,
+            "bin_s": session.bin_s,
+            "data": data_card(session, path),
+            "split": {name: split.n_trials for name, split in splits.items()},
+            "command": command_line(),
+            "seed": args.seed,
+        }
+        if args.model == "analytic":
+            checkpoint, metrics = fit_analytic(splits, common)
+        else:
+            checkpoint, metrics = fit_transformer(args, splits, common, log)
+        out = save_checkpoint(args.out or "encoder_checkpoint", checkpoint)
+    except (JenkinsError, ValueError, FileNotFoundError) as exc:
+        return fail(str(exc), args.json)
+    emit({"checkpoint": str(out), "kind": checkpoint.kind, **metrics}, args.json)
+    return 0
+
+
+def fit_analytic(splits, common: dict):
+    train, val = splits["train"], splits["val"]
+    encoder = AnalyticEncoder.fit(train.counts, train.velocity, card=common)
+    ahead = lookahead_windows(val.velocity)
+    probs = count_class_probs(encoder.rates(ahead), encoder.alpha)
+    metrics = class_metrics(
+        torch.as_tensor(np.log(np.maximum(probs, 1e-12))),
+        class_targets(torch.as_tensor(val.counts)),
+    )
+    val_metrics = {
+        "val_loss": metrics["loss"],
+        "val_accuracy": metrics["accuracy"],
+        "val_accuracy_per_class": metrics["accuracy_per_class"],
+    }
+    encoder.card["metrics"] = val_metrics
+    return encoder.to_checkpoint(), val_metrics
+
+
+def fit_transformer(args, splits, common: dict, log):
+    model_cfg = TransformerConfig(
+        n_units=common["n_units"],
+        d_model=args.d_model,
+        n_layers=args.layers,
+        n_heads=args.heads,
+        context=args.context,
+        dropout=args.dropout,
+    )
+    cfg = TrainConfig(
+        epochs=args.epochs,
+        max_minutes=args.max_minutes,
+        batch_size=args.batch_size,
+        lr=args.lr,
+        sampled_fraction=args.sampled_fraction,
+        seed=args.seed,
+        device=args.device,
+    )
+    train = TokenStream.from_arrays(splits["train"].counts, splits["train"].velocity)
+    val = TokenStream.from_arrays(splits["val"].counts, splits["val"].velocity)
+    model, history, summary = train_transformer(model_cfg, cfg, train, val, log)
+    final = evaluate(model, val, "cpu")
+    metrics = {
+        "val_loss": final["loss"],
+        "val_loss_marginal_baseline": marginal_loss(train, val),
+        "val_accuracy": final["accuracy"],
+        "val_accuracy_per_class": final["accuracy_per_class"],
+    }
+    card = {
+        "kind": "encoder/transformer",
+        **common,
+        "lookahead_bins": model_cfg.lookahead,
+        "count_classes": COUNT_CLASSES,
+        "config": model_cfg.to_dict(),
+        "input_transform": "counts: log1p(min(c, 8)); look-ahead: (v - velocity_mean) / velocity_std",
+        "velocity_mean": model.velocity_mean.tolist(),
+        "velocity_std": model.velocity_std.tolist(),
+        "temperature": 1.0,
+        "training": {
+            **asdict(cfg),
+            **summary,
+            "machine": machine_description(cfg.device),
+            "budget": MACHINE_NOTE,
+            "history": history,
+        },
+        "metrics": metrics,
+    }
+    weights = dict(model.state_dict())
+    return Checkpoint(card=card, weights=weights), {**metrics, "training": summary}
