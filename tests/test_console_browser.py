@@ -1,0 +1,352 @@
+"""The web console in headless Debian Chromium: live loop, joystick, decoding, errors, parity.
+
+Needs /usr/bin/chromium and /usr/bin/chromedriver (`apt-get install chromium chromium-driver`)
+and the console's front-end dependencies (`npm ci --prefix jenkins_env/console`). The toy
+ONNX pair below follows the console's contract and exists only to test the plumbing; the
+shipped exports are compared with the Python streaming encoder.
+"""
+
+import json
+import math
+import os
+import shutil
+import statistics
+import threading
+import time
+import warnings
+from contextlib import contextmanager
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from jenkins_env.console.server import ORT_DIST_DIR, ConsoleServer, install_command
+from jenkins_env.resources import model_path
+
+CHROMIUM = Path("/usr/bin/chromium")
+CHROMEDRIVER = Path("/usr/bin/chromedriver")
+CHROMIUM_FLAGS = (
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--disable-quic",
+    "--window-size=1400,1000",
+)
+SHIPPED = model_path("onnx")
+SCREENSHOT_COPY = os.environ.get("JENKINS_CONSOLE_SCREENSHOT")  # e.g. docs/console.png
+
+pytestmark = [
+    pytest.mark.browser,
+    pytest.mark.skipif(not CHROMIUM.exists(), reason="needs Debian's chromium (/usr/bin/chromium)"),
+]
+
+TOY_UNITS = 16
+
+
+class ToyEncoder(torch.nn.Module):
+    """Cosine-tuned Poisson-like logits; the state is a leaky trace of past counts."""
+
+    def __init__(self, n_units: int):
+        super().__init__()
+        angle = torch.arange(n_units) * 2 * math.pi / n_units
+        self.register_buffer("pref", torch.stack([torch.cos(angle), torch.sin(angle)], 1))
+        self.register_buffer("k", torch.arange(9, dtype=torch.float32))
+        self.register_buffer(
+            "log_k_factorial", torch.tensor([math.lgamma(k + 1) for k in range(9)])
+        )
+
+    def forward(self, counts, lookahead, state):
+        velocity = lookahead.mean(1)
+        log_rate = -0.7 + 1.5 * (velocity @ self.pref.T) / 0.6 - 0.2 * state
+        logits = log_rate[..., None] * self.k - self.log_k_factorial
+        return logits, 0.8 * state + 0.2 * counts
+
+
+class ToyDecoder(torch.nn.Module):
+    """Population vector of the window's mean counts."""
+
+    def __init__(self, encoder: ToyEncoder):
+        super().__init__()
+        self.register_buffer("pref", encoder.pref.clone())
+
+    def forward(self, window):
+        return window.mean(1) @ self.pref * 0.1
+
+
+def export_toy_models(folder: Path) -> ToyEncoder:
+    folder.mkdir(parents=True, exist_ok=True)
+    encoder = ToyEncoder(TOY_UNITS).eval()
+    u = TOY_UNITS
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        torch.onnx.export(
+            encoder,
+            (torch.zeros(1, u), torch.zeros(1, 40, 2), torch.zeros(1, u)),
+            folder / "encoder.onnx",
+            input_names=["counts", "lookahead", "state"],
+            output_names=["logits", "next_state"],
+            dynamo=False,
+        )
+        torch.onnx.export(
+            ToyDecoder(encoder).eval(),
+            (torch.zeros(1, 50, u),),
+            folder / "decoder.onnx",
+            input_names=["window"],
+            output_names=["velocity"],
+            dynamo=False,
+        )
+    card = {"n_units": u, "lookahead_bins": 40, "bin_s": 0.02, "count_classes": 9}
+    (folder / "encoder.json").write_text(
+        json.dumps({**card, "state_shape": [1, u], "hand_to_robot": 1.0})
+    )
+    (folder / "decoder.json").write_text(
+        json.dumps({"n_units": u, "window_bins": 50, "bin_s": 0.02})
+    )
+    return encoder
+
+
+@pytest.fixture(scope="module")
+def toy(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("toy_onnx")
+    return folder, export_toy_models(folder)
+
+
+@contextmanager
+def serve(models_dir):
+    srv = ConsoleServer(("127.0.0.1", 0), models_dir)
+    thread = threading.Thread(target=srv.serve_forever, daemon=True)
+    thread.start()
+    try:
+        yield srv.url
+    finally:
+        srv.shutdown()
+        srv.server_close()
+
+
+@pytest.fixture(scope="module")
+def browser(tmp_path_factory):
+    if not (ORT_DIST_DIR / "ort.wasm.min.mjs").is_file():
+        pytest.fail(f"onnxruntime-web is not installed for the console; run `{install_command()}`")
+    from selenium import webdriver
+    from selenium.webdriver.chrome.service import Service
+
+    options = webdriver.ChromeOptions()
+    options.binary_location = str(CHROMIUM)
+    for flag in CHROMIUM_FLAGS:
+        options.add_argument(flag)
+    options.add_argument(f"--user-data-dir={tmp_path_factory.mktemp('chromium-profile')}")
+    downloads = tmp_path_factory.mktemp("downloads")
+    options.add_experimental_option("prefs", {"download.default_directory": str(downloads)})
+    driver = webdriver.Chrome(service=Service(executable_path=str(CHROMEDRIVER)), options=options)
+    driver.set_script_timeout(60)
+    driver.downloads = downloads
+    yield driver
+    driver.quit()
+
+
+def call(driver, expression):
+    """Await a JS promise expression in the page; raise its error message if it rejects."""
+    result = driver.execute_async_script(
+        "const done = arguments[arguments.length - 1];"
+        f"Promise.resolve().then(() => {expression})"
+        ".then((v) => done({ok: v}), (e) => done({err: String(e && e.message || e)}));"
+    )
+    if "err" in result:
+        raise AssertionError(f"page error: {result['err']}")
+    return result["ok"]
+
+
+def open_console(driver, url, seed=1):
+    driver.get(f"{url}?seed={seed}")
+    return call(driver, "window.jenkins.ready")
+
+
+def hold_joystick(driver, dx, dy):
+    """Press the knob and drag it by (dx, dy) CSS pixels; the caller releases it."""
+    from selenium.webdriver import ActionChains
+    from selenium.webdriver.common.by import By
+
+    pad = driver.find_element(By.ID, "joystick")
+    ActionChains(driver).move_to_element(pad).click_and_hold().move_by_offset(dx, dy).perform()
+
+
+def release_joystick(driver):
+    from selenium.webdriver import ActionChains
+
+    ActionChains(driver).release().perform()
+
+
+def bins_per_second(driver, seconds):
+    first = driver.execute_script("return window.jenkins.stats()")
+    time.sleep(seconds)
+    last = driver.execute_script("return window.jenkins.stats()")
+    return (last["bins"] - first["bins"]) / ((last["now_ms"] - first["now_ms"]) / 1000.0)
+
+
+def mean_decoded(driver, n_bins):
+    history = driver.execute_script(f"return window.jenkins.history({n_bins})")
+    return np.mean([h["decoded"] for h in history], axis=0), np.mean(
+        [h["joystick"] for h in history], axis=0
+    )
+
+
+def screenshot(driver, path):
+    driver.save_screenshot(str(path))
+    if SCREENSHOT_COPY:
+        shutil.copyfile(path, SCREENSHOT_COPY)
+
+
+def test_toy_models_live_loop_joystick_and_recording(browser, toy, tmp_path):
+    folder, _ = toy
+    with serve(folder) as url:
+        info = open_console(browser, url)
+        assert info["n_units"] == TOY_UNITS
+        browser.find_element("id", "record").click()
+        hold_joystick(browser, 80, 0)  # right: +x
+        rate = bins_per_second(browser, 2.0)
+        decoded, joystick = mean_decoded(browser, 50)
+        release_joystick(browser)
+        browser.find_element("id", "record").click()
+        screenshot(browser, tmp_path / "console_toy.png")
+        print(f"toy models: {rate:.1f} bins/s")
+        assert 50 * 0.85 < rate < 50 * 1.15
+        assert joystick[0] > 0.3 and abs(joystick[1]) < 0.05
+        assert decoded[0] > 0 and decoded[0] > 3 * abs(decoded[1])
+        assert browser.find_element("id", "error").is_displayed() is False
+
+        recording = browser.execute_script("return window.jenkins.recording()")
+        n = len(recording["t_s"])
+        assert n > 60 and np.asarray(recording["spikes"]).shape == (n, TOY_UNITS)
+        assert np.asarray(recording["joystick_velocity"])[:, 0].max() > 0.3
+        browser.find_element("id", "download").click()
+        deadline = time.time() + 10
+        while time.time() < deadline and not list(browser.downloads.glob("*.json")):
+            time.sleep(0.2)
+        from jenkins_env.console.recording import load_recording
+
+        saved = load_recording(next(browser.downloads.glob("*.json")))
+        assert saved["spikes"].shape[1] == TOY_UNITS and len(saved["t_s"]) == n
+
+
+def test_toy_deterministic_probabilities_match_torch(browser, toy):
+    folder, encoder = toy
+    rng = np.random.default_rng(3)
+    n_steps = 60
+    velocity = np.cumsum(rng.normal(0, 0.05, (n_steps, 2)), axis=0).clip(-0.6, 0.6)
+    uniforms = rng.random((n_steps, TOY_UNITS))
+    with serve(folder) as url:
+        open_console(browser, url)
+        out = call(
+            browser,
+            "window.jenkins.runDeterministic("
+            + json.dumps({"velocity": velocity.tolist(), "uniforms": uniforms.tolist()})
+            + ")",
+        )
+    probs = np.asarray(out["probs"]).reshape(n_steps, TOY_UNITS, 9)
+    counts = np.asarray(out["counts"])
+    state = torch.zeros(1, TOY_UNITS)
+    prev = torch.zeros(1, TOY_UNITS)
+    for t in range(n_steps):
+        ahead = torch.tensor(velocity[t], dtype=torch.float32).expand(1, 40, 2)
+        logits, state = encoder(prev, ahead, state)
+        expected = torch.softmax(logits.double(), -1)[0].numpy()
+        np.testing.assert_allclose(probs[t], expected, atol=1e-4)
+        cdf = np.cumsum(expected[:, :-1], axis=-1)
+        np.testing.assert_array_equal(counts[t], (uniforms[t][:, None] >= cdf).sum(-1))
+        prev = torch.tensor(counts[t : t + 1], dtype=torch.float32)
+
+
+def test_malformed_or_missing_model_files_show_an_error(browser, toy, tmp_path):
+    from selenium.webdriver.common.by import By
+    from selenium.webdriver.support import expected_conditions
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    folder, _ = toy
+    broken = tmp_path / "broken"
+    shutil.copytree(folder, broken)
+    (broken / "encoder.onnx").write_bytes(b"this is not an onnx file")
+    incomplete = tmp_path / "incomplete"
+    shutil.copytree(folder, incomplete)
+    (incomplete / "decoder.onnx").unlink()
+    for models_dir, words in ((broken, "encoder.onnx"), (incomplete, "lacks decoder.onnx")):
+        with serve(models_dir) as url:
+            browser.get(url)
+            box = WebDriverWait(browser, 20).until(
+                expected_conditions.visibility_of_element_located((By.ID, "error"))
+            )
+            assert words in box.text and "cannot run" in box.text
+    screenshot_path = tmp_path / "console_error.png"
+    browser.save_screenshot(str(screenshot_path))
+
+
+@pytest.mark.skipif(not (SHIPPED / "encoder.onnx").is_file(), reason="no shipped ONNX export yet")
+def test_shipped_models_match_python_streaming_encoder(browser):
+    from jenkins_env.encoders import load_encoder
+
+    encoder = load_encoder("transformer")
+    card = json.loads((SHIPPED / "encoder.json").read_text())
+    n_units = card["n_units"]
+    n_steps = 40
+    angle = np.linspace(0, 2 * np.pi, n_steps)
+    velocity = 0.3 * np.stack([np.cos(angle), np.sin(angle)], 1)
+    rng = np.random.default_rng(11)
+    encoder.reset(1)
+    py_probs, py_counts = [], []
+    for t in range(n_steps):
+        ahead = np.repeat(velocity[t][None, None], 40, axis=1)
+        py_counts.append(encoder.step(ahead, [rng])[0])
+        py_probs.append(encoder.last_probs[0])
+    uniforms = np.random.default_rng(11).random((n_steps, n_units))  # the same draws as above
+    with serve(SHIPPED) as url:
+        open_console(browser, url)
+        out = call(
+            browser,
+            "window.jenkins.runDeterministic("
+            + json.dumps(
+                {
+                    "velocity": velocity.tolist(),
+                    "uniforms": uniforms.tolist(),
+                    "feedback": np.asarray(py_counts).tolist(),
+                    "temperature": encoder.temperature,
+                }
+            )
+            + ")",
+        )
+        timing = call(
+            browser,
+            "window.jenkins.runDeterministic({velocity: Array(200).fill([0.2, -0.1])})"
+            ".then((o) => o.encode_ms)",
+        )
+    probs = np.asarray(out["probs"]).reshape(n_steps, n_units, 9)
+    np.testing.assert_allclose(probs, np.asarray(py_probs), atol=1e-4)
+    agree = (np.asarray(out["counts"]) == np.asarray(py_counts)).mean()
+    assert agree > 0.999, f"only {agree:.4%} of sampled counts equal Python's for the same draws"
+    step_ms = statistics.median(timing[20:])
+    print(f"in-browser encoder step (wasm, 1 thread): median {step_ms:.2f} ms per 20 ms bin")
+
+
+@pytest.mark.skipif(not (SHIPPED / "encoder.onnx").is_file(), reason="no shipped ONNX export yet")
+def test_shipped_models_decode_the_joystick_direction(browser, tmp_path):
+    with serve(SHIPPED) as url:
+        open_console(browser, url, seed=5)
+        results = {}
+        for name, (dx, dy) in {"right": (90, 0), "up": (0, -90)}.items():
+            call(browser, "window.jenkins.reset()")
+            hold_joystick(browser, dx, dy)
+            rate = bins_per_second(browser, 2.5)
+            results[name] = (rate, *mean_decoded(browser, 60))
+            if name == "up":
+                screenshot(browser, tmp_path / "console.png")
+            release_joystick(browser)
+    for name, (rate, decoded, joystick) in results.items():
+        cosine = decoded @ joystick / (np.linalg.norm(decoded) * np.linalg.norm(joystick) + 1e-12)
+        print(
+            f"shipped models, joystick {name}: {rate:.1f} bins/s, decoded {decoded}, cos {cosine:.2f}"
+        )
+        assert 50 * 0.85 < rate < 50 * 1.15
+        assert cosine > 0.5, f"decoded velocity {decoded} does not follow the joystick {joystick}"
