@@ -1,0 +1,252 @@
+"""The paper's MLP decoder: the last 50 bins of counts from every unit -> hand velocity now.
+
+Network: flattened window (oldest bin first, ``50 * n_units`` inputs) -> 256 -> ReLU -> 128
+-> ReLU -> 2. Inputs are counts standardised per unit, outputs velocity standardised per
+axis; both statistics live in the card. Training follows the paper (MSE, Adam, lr 1e-4,
+batch 200, ~12 epochs, chronological split) in torch; inference is numpy with the
+normalisation folded into the first and last layers, so zero padding stays zero counts and
+the streaming first layer only reads the weights of units that fired (see ``windows``).
+Weights are stored in float16 (half the file); the decoder always runs the stored weights.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+import torch
+from torch import nn
+from tqdm import tqdm
+
+from jenkins_env.checkpoint import Checkpoint
+from jenkins_env.constants import BIN_S, DECODER_WINDOW_BINS
+from jenkins_env.decoders.base import CardDecoder
+from jenkins_env.decoders.windows import (
+    WINDOW_RULE,
+    StreamingWindowedLinear,
+    check_counts,
+    pad_trials,
+    trial_bounds,
+    window_rows,
+    windowed_linear,
+)
+from jenkins_env.errors import CheckpointError
+from jenkins_env.metrics import r2_score
+
+STORED_DTYPE = torch.float16
+
+
+@dataclass(frozen=True)
+class MLPConfig:
+    """Training settings; the defaults are the paper's."""
+
+    hidden: tuple[int, int] = (256, 128)
+    epochs: int = 12
+    lr: float = 1e-4
+    batch_size: int = 200
+    seed: int = 0
+    device: str = "cpu"
+
+    def __post_init__(self):
+        if len(self.hidden) != 2 or min(self.hidden) < 1:
+            raise ValueError(f"hidden must be two positive layer sizes, got {self.hidden}")
+        if self.epochs < 1 or self.batch_size < 1 or not self.lr > 0:
+            raise ValueError("epochs and batch_size must be >= 1 and lr > 0")
+        if self.device not in ("cpu", "cuda") and not self.device.startswith("cuda:"):
+            raise ValueError(f"device must be 'cpu' or 'cuda[:N]', got {self.device!r}")
+
+
+def build_network(n_inputs: int, hidden: tuple[int, int]) -> nn.Sequential:
+    """The paper's MLP on a flattened, standardised window."""
+    return nn.Sequential(
+        nn.Linear(n_inputs, hidden[0]),
+        nn.ReLU(),
+        nn.Linear(hidden[0], hidden[1]),
+        nn.ReLU(),
+        nn.Linear(hidden[1], 2),
+    )
+
+
+class MLPDecoder(CardDecoder):
+    """The paper's MLP; ``predict`` and ``step`` share the folded float32 weights."""
+
+    kind = "mlp"
+
+    def __init__(self, card: dict, weights: dict[str, torch.Tensor]):
+        super().__init__(card)
+        norm = card["normalisation"]
+        self._state = {name: t.detach().to(STORED_DTYPE) for name, t in weights.items()}
+        u, w = self.n_units, self.window_bins
+        hidden = tuple(card["hidden"])
+        expected = {
+            "0.weight": (hidden[0], w * u),
+            "0.bias": (hidden[0],),
+            "2.weight": (hidden[1], hidden[0]),
+            "2.bias": (hidden[1],),
+            "4.weight": (2, hidden[1]),
+            "4.bias": (2,),
+        }
+        shapes = {name: tuple(t.shape) for name, t in self._state.items()}
+        if shapes != expected:
+            raise CheckpointError(
+                f"MLP weights {shapes} do not match the card (n_units={u}, window_bins={w}, "
+                f"hidden={list(hidden)}); the checkpoint is damaged: re-train it"
+            )
+        params = {name: t.double().numpy() for name, t in self._state.items()}
+        count_mean = np.asarray(norm["count_mean"], dtype=float)
+        count_std = np.asarray(norm["count_std"], dtype=float)
+        vel_mean = np.asarray(norm["velocity_mean"], dtype=float)
+        vel_std = np.asarray(norm["velocity_std"], dtype=float)
+        # First layer on raw counts: W x_std + b = (W / std) counts + (b - (W / std) mean).
+        first = params["0.weight"].reshape(hidden[0], w, u) / count_std
+        bias1 = params["0.bias"] - np.einsum("hwu,u->h", first, count_mean)
+        by_lag = first[:, ::-1, :].transpose(1, 2, 0)  # (lag, unit, hidden), lag 0 = newest
+        self._first = np.ascontiguousarray(by_lag, dtype=np.float32)
+        self._bias1 = bias1.astype(np.float32)
+        self._w2 = np.ascontiguousarray(params["2.weight"].T, dtype=np.float32)
+        self._b2 = params["2.bias"].astype(np.float32)
+        self._w3 = np.ascontiguousarray(params["4.weight"].T * vel_std, dtype=np.float32)
+        self._b3 = (params["4.bias"] * vel_std + vel_mean).astype(np.float32)
+        self._stream = StreamingWindowedLinear(self._first, self._bias1)
+
+    @classmethod
+    def from_checkpoint(cls, checkpoint: Checkpoint) -> MLPDecoder:
+        return cls(checkpoint.card, checkpoint.weights)
+
+    def weights(self) -> dict[str, torch.Tensor]:
+        return dict(self._state)
+
+    def _head(self, first: np.ndarray) -> np.ndarray:
+        hidden = np.maximum(first, 0) @ self._w2 + self._b2
+        return (np.maximum(hidden, 0) @ self._w3 + self._b3).astype(float)
+
+    def reset(self) -> None:
+        self._stream.reset()
+
+    def step(self, counts) -> np.ndarray:
+        return self._head(self._stream.step(self._one_bin(counts)))
+
+    def predict(self, counts, trial_starts=None) -> np.ndarray:
+        counts, bounds = self._batch(counts, trial_starts)
+        return self._head(windowed_linear(counts, bounds, self._first, self._bias1))
+
+    def torch_module(self) -> nn.Module:
+        """The stored network with its normalisation: raw window ``(B, 50, U)`` -> ``(B, 2)`` m/s."""
+        return _RawWindowMLP(self.card, self._state)
+
+
+class _RawWindowMLP(nn.Module):
+    def __init__(self, card: dict, state: dict[str, torch.Tensor]):
+        super().__init__()
+        norm = card["normalisation"]
+        self.net = build_network(card["n_units"] * card["window_bins"], tuple(card["hidden"]))
+        self.net.load_state_dict({name: t.float() for name, t in state.items()})
+        for name in ("count_mean", "count_std", "velocity_mean", "velocity_std"):
+            self.register_buffer(name, torch.tensor(norm[name], dtype=torch.float32))
+
+    def forward(self, window: torch.Tensor) -> torch.Tensor:
+        x = ((window - self.count_mean) / self.count_std).flatten(1)
+        return self.net(x) * self.velocity_std + self.velocity_mean
+
+
+def _normalisation(counts: np.ndarray, velocity: np.ndarray) -> dict[str, list[float]]:
+    count_std = counts.std(axis=0)
+    vel_std = velocity.std(axis=0)
+    return {
+        "count_mean": counts.mean(axis=0).tolist(),
+        "count_std": np.where(count_std > 0, count_std, 1.0).tolist(),
+        "velocity_mean": velocity.mean(axis=0).tolist(),
+        "velocity_std": np.where(vel_std > 0, vel_std, 1.0).tolist(),
+    }
+
+
+class _Windows:
+    """Standardised, trial-padded counts on the device, sliced into flattened windows."""
+
+    def __init__(self, counts, velocity, trial_starts, norm, device):
+        counts = check_counts(counts, counts.shape[1], ndim=2)
+        bounds = trial_bounds(trial_starts, len(counts))
+        mean = np.asarray(norm["count_mean"])
+        std = np.asarray(norm["count_std"])
+        standard = ((counts - mean) / std).astype(np.float32)
+        padded, rows = pad_trials(standard, bounds, (-mean / std).astype(np.float32))
+        self.padded = torch.from_numpy(padded).to(device)
+        self.windows = torch.from_numpy(window_rows(rows)).to(device)
+        target = (velocity - norm["velocity_mean"]) / np.asarray(norm["velocity_std"])
+        self.target = torch.from_numpy(target.astype(np.float32)).to(device)
+        self.velocity = velocity
+
+    def __len__(self) -> int:
+        return len(self.target)
+
+    def inputs(self, index: torch.Tensor) -> torch.Tensor:
+        return self.padded[self.windows[index.to(self.windows.device)]].flatten(1)
+
+
+def fit_mlp(
+    counts: np.ndarray,
+    velocity: np.ndarray,
+    trial_starts,
+    config: MLPConfig = MLPConfig(),
+    validation: tuple | None = None,
+    progress: bool = False,
+) -> MLPDecoder:
+    """Train the MLP on ``counts (T, U)`` -> ``velocity (T, 2)`` m/s with trials at ``trial_starts``.
+
+    ``validation`` is ``(counts, velocity, trial_starts)`` scored after every epoch (the card
+    keeps the history). Deterministic for a given ``config.seed`` on the CPU.
+    """
+    velocity = np.asarray(velocity, dtype=float)
+    n_units = counts.shape[1]
+    norm = _normalisation(np.asarray(counts, dtype=float), velocity)
+    device = torch.device(config.device)
+    if device.type == "cuda" and not torch.cuda.is_available():
+        raise ValueError("--device cuda was asked for but torch sees no CUDA device; use cpu")
+    torch.manual_seed(config.seed)
+    generator = torch.Generator().manual_seed(config.seed)
+    train = _Windows(counts, velocity, trial_starts, norm, device)
+    val = _Windows(*validation, norm, device) if validation is not None else None
+    net = build_network(n_units * DECODER_WINDOW_BINS, config.hidden).to(device)
+    optimiser = torch.optim.Adam(net.parameters(), lr=config.lr)
+    history = []
+    epochs = tqdm(range(config.epochs), desc="mlp", unit="epoch", disable=not progress)
+    for _ in epochs:
+        net.train()
+        order = torch.randperm(len(train), generator=generator).to(device)
+        for batch in order.split(config.batch_size):
+            loss = nn.functional.mse_loss(net(train.inputs(batch)), train.target[batch])
+            optimiser.zero_grad()
+            loss.backward()
+            optimiser.step()
+        if val is not None:
+            history.append(_score(net, val, norm))
+            epochs.set_postfix(val_r2=f"{history[-1]:.3f}")
+    card = {
+        "kind": "decoder/mlp",
+        "n_units": n_units,
+        "bin_s": BIN_S,
+        "window_bins": DECODER_WINDOW_BINS,
+        "window_rule": WINDOW_RULE,
+        "hidden": list(config.hidden),
+        "normalisation": norm,
+        "training": {
+            **asdict(config),
+            "hidden": list(config.hidden),
+            "loss": "mse",
+            "optimiser": "adam",
+            "n_bins": len(train),
+        },
+        "weights_dtype": str(STORED_DTYPE).removeprefix("torch."),
+        "val_r2_per_epoch": history,
+    }
+    return MLPDecoder(card, {name: t.cpu() for name, t in net.state_dict().items()})
+
+
+@torch.no_grad()
+def _score(net: nn.Module, data: _Windows, norm: dict) -> float:
+    net.eval()
+    parts = [net(data.inputs(chunk)) for chunk in torch.arange(len(data)).split(4096)]
+    predicted = (
+        torch.cat(parts).cpu().double().numpy() * norm["velocity_std"] + norm["velocity_mean"]
+    )
+    return r2_score(data.velocity, predicted)
