@@ -1,0 +1,199 @@
+"""``DynamixelArm``: the Koch v1.1 follower on its servo bus, behind the ``Arm`` interface.
+
+Radians in and out through the calibration (the bus speaks ticks). Targets are clipped to
+the calibrated joint limits and to ``max_step`` per tick, and what was sent is returned.
+Torque goes off on ``close()``, on any bus error, and at interpreter exit. ``tick()`` waits
+for the 20 ms deadline and feeds a watchdog that holds position when the loop stalls.
+"""
+
+from __future__ import annotations
+
+import atexit
+import time
+from pathlib import Path
+
+import numpy as np
+from jenkins_env.hw.bus import BusError, MotorBus
+from jenkins_env.hw.calibration import (
+    Calibration,
+    configure_servos,
+    load_calibration,
+    radians_to_ticks,
+    ticks_to_radians,
+)
+from jenkins_env.hw.control_table import DEFAULT_BAUDRATE, TORQUE_OFF, TORQUE_ON
+from jenkins_env.hw.safety import TickClock, Watchdog, require_calibration
+
+from jenkins_env.arm import Arm, validate_joint_vector
+from jenkins_env.constants import BIN_S, JOINT_NAMES
+from jenkins_env.errors import JenkinsError
+
+DEFAULT_MAX_STEP_RAD = 0.1
+"""Largest change of a joint target per 20 ms tick (rad): 5 rad/s."""
+
+
+class DynamixelArm(Arm):
+    """The follower arm on ``port``; moves only once a calibration is loaded.
+
+    Args:
+        port: serial port of the follower's bus (or an emulator's pty).
+        calibration: a calibration file, a ``Calibration``, or None (no motion until
+            :meth:`load_calibration`).
+        baudrate: bus speed (bit/s).
+        max_step: largest target change per tick (rad), a scalar or one per joint.
+        watchdog_margin_s: hold position when a tick is this much later than 20 ms.
+        retries: bus retries of a read that got no or a corrupted reply.
+        home: joint angles (rad) ``reset()`` goes to by default (zeros: mid-range).
+        reset_timeout_s: how long ``reset()`` waits to arrive before raising.
+    """
+
+    def __init__(
+        self,
+        port: str,
+        calibration: str | Path | Calibration | None,
+        *,
+        baudrate: int = DEFAULT_BAUDRATE,
+        max_step: float | np.ndarray = DEFAULT_MAX_STEP_RAD,
+        watchdog_margin_s: float = 0.03,
+        retries: int = 1,
+        home: np.ndarray | None = None,
+        reset_timeout_s: float = 5.0,
+    ):
+        step = np.broadcast_to(np.asarray(max_step, dtype=float), (len(JOINT_NAMES),)).copy()
+        if not np.all(np.isfinite(step) & (step > 0)):
+            raise ValueError(f"max_step must be positive and finite, got {max_step}")
+        self._max_step = step
+        self._home = None if home is None else validate_joint_vector(home, "home")
+        self.reset_timeout_s = float(reset_timeout_s)
+        self.calibration: Calibration | None = None
+        self.clock = TickClock(BIN_S)
+        self.watchdog = Watchdog(self._hold, BIN_S, watchdog_margin_s)
+        self._last_sent: np.ndarray | None = None
+        self._closed = False
+        self.bus = MotorBus.koch(port, "follower", baudrate=baudrate, retries=retries)
+        self.bus.open()
+        atexit.register(self.close)
+        try:
+            self.bus.check_models()
+            configure_servos(self.bus, None)
+            if calibration is not None:
+                self.load_calibration(calibration)
+        except BaseException:
+            self.close()
+            raise
+
+    @classmethod
+    def connect(cls, port: str, calibration=None, **options) -> DynamixelArm:
+        """The follower on ``port`` with ``calibration`` (see the class for the options)."""
+        return cls(port, calibration, **options)
+
+    def load_calibration(self, calibration: str | Path | Calibration) -> None:
+        """Validate and apply a calibration, then hold the present pose with torque on."""
+        calibration = load_calibration(calibration, "follower")
+        self._guarded(lambda: self._apply(calibration))
+
+    def _apply(self, calibration: Calibration) -> None:
+        calibration.check_bus(self.bus)
+        configure_servos(self.bus, calibration)
+        self.calibration = calibration
+        present = self.bus.sync_read("present_position")
+        self.bus.sync_write("goal_position", present)
+        self.bus.sync_write("torque_enable", dict.fromkeys(JOINT_NAMES, TORQUE_ON))
+        self._last_sent = ticks_to_radians([present[j] for j in JOINT_NAMES])
+
+    # -- Arm interface --
+    @property
+    def lower_limits(self) -> np.ndarray:
+        require_calibration(self.calibration)
+        return self.calibration.lower_limits
+
+    @property
+    def upper_limits(self) -> np.ndarray:
+        require_calibration(self.calibration)
+        return self.calibration.upper_limits
+
+    @property
+    def max_step(self) -> np.ndarray:
+        return self._max_step.copy()
+
+    def read_joints(self) -> np.ndarray:
+        require_calibration(self.calibration)
+        present = self._guarded(lambda: self.bus.sync_read("present_position"))
+        return ticks_to_radians([present[j] for j in JOINT_NAMES])
+
+    def send_targets(self, targets: np.ndarray) -> np.ndarray:
+        require_calibration(self.calibration)
+        self._check_open()
+        if self.watchdog.error is not None:
+            error, self.watchdog.error = self.watchdog.error, None
+            raise JenkinsError(f"the watchdog could not hold position: {error}") from error
+        sent = self.clip_targets(targets, self._last_sent)
+        ticks = dict(zip(JOINT_NAMES, radians_to_ticks(sent).tolist(), strict=True))
+        self._guarded(lambda: self.bus.sync_write("goal_position", ticks))
+        self._last_sent = sent
+        self.watchdog.start()
+        return sent.copy()
+
+    def tick(self) -> None:
+        """Wait for the 20 ms deadline, then feed the watchdog."""
+        self.clock.wait()
+        self.watchdog.feed()
+
+    def reset(self, qpos: np.ndarray | None = None) -> np.ndarray:
+        """Step toward ``qpos`` (default ``home``) at ``max_step`` per tick until there."""
+        require_calibration(self.calibration)
+        if qpos is None:
+            qpos = self._home if self._home is not None else np.zeros(len(JOINT_NAMES))
+        target = np.clip(validate_joint_vector(qpos, "qpos"), self.lower_limits, self.upper_limits)
+        deadline = time.monotonic() + self.reset_timeout_s
+        while True:
+            self.send_targets(target)
+            self.tick()
+            q = self.read_joints()
+            error = np.abs(q - target)
+            if np.all(error < 0.02):
+                return q
+            if time.monotonic() > deadline:
+                far = [f"{n} ({e:.3f} rad)" for n, e in zip(JOINT_NAMES, error, strict=True)]
+                self.torque_off()
+                raise JenkinsError(
+                    f"the follower did not reach its reset pose within {self.reset_timeout_s} s; "
+                    f"distance per joint: {', '.join(far)}; torque is off: check for obstacles"
+                )
+
+    def close(self) -> None:
+        """Stop the watchdog, turn torque off and close the port (safe to call twice)."""
+        if self._closed:
+            return
+        self._closed = True
+        atexit.unregister(self.close)
+        self.watchdog.stop()
+        self.torque_off()
+        self.bus.close()
+
+    # -- safety --
+    def torque_off(self) -> None:
+        """Turn every servo's torque off (a broadcast Sync Write: needs no reply)."""
+        try:
+            self.bus.sync_write("torque_enable", dict.fromkeys(JOINT_NAMES, TORQUE_OFF))
+        except BusError:
+            pass
+
+    def _hold(self) -> None:
+        """Watchdog action: goal := present position on every servo."""
+        present = self._guarded(lambda: self.bus.sync_read("present_position"))
+        self._guarded(lambda: self.bus.sync_write("goal_position", present))
+        self._last_sent = ticks_to_radians([present[j] for j in JOINT_NAMES])
+
+    def _guarded(self, action):
+        """Run a bus action; on a bus error turn torque off, then re-raise."""
+        self._check_open()
+        try:
+            return action()
+        except BusError:
+            self.torque_off()
+            raise
+
+    def _check_open(self) -> None:
+        if self._closed:
+            raise JenkinsError("the follower arm is closed; connect again")

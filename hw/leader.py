@@ -1,0 +1,73 @@
+"""The Koch v1.1 leader arm: six XL330-M077 read in radians, torque off, gripper as trigger."""
+
+from __future__ import annotations
+
+import atexit
+from pathlib import Path
+
+import numpy as np
+from jenkins_env.hw.bus import MotorBus
+from jenkins_env.hw.calibration import (
+    Calibration,
+    configure_servos,
+    load_calibration,
+    ticks_to_radians,
+)
+from jenkins_env.hw.control_table import DEFAULT_BAUDRATE
+
+from jenkins_env.constants import JOINT_NAMES
+
+
+class LeaderArm:
+    """Reads the leader's joint angles through its calibration; never moves it.
+
+    Every servo stays torque off (a person moves the arm); the gripper joint reads as a
+    trigger in [0, 1] across its calibrated range.
+    """
+
+    def __init__(
+        self,
+        port: str,
+        calibration: str | Path | Calibration,
+        *,
+        baudrate: int = DEFAULT_BAUDRATE,
+        retries: int = 1,
+    ):
+        self.calibration = load_calibration(calibration, "leader")
+        self._closed = False
+        self.bus = MotorBus.koch(port, "leader", baudrate=baudrate, retries=retries)
+        self.bus.open()
+        atexit.register(self.close)
+        try:
+            self.calibration.check_bus(self.bus)
+            configure_servos(self.bus, self.calibration)
+        except BaseException:
+            self.close()
+            raise
+
+    @classmethod
+    def connect(cls, port: str, calibration, **options) -> LeaderArm:
+        return cls(port, calibration, **options)
+
+    def read_joints(self) -> np.ndarray:
+        """Present joint angles (rad), shape (6,)."""
+        present = self.bus.sync_read("present_position")
+        return ticks_to_radians([present[j] for j in JOINT_NAMES])
+
+    def trigger(self, joints: np.ndarray) -> float:
+        """How far the gripper trigger is pulled in ``joints``: 0 at its low end, 1 at its high."""
+        low, high = self.calibration.lower_limits[-1], self.calibration.upper_limits[-1]
+        return float(np.clip((joints[-1] - low) / (high - low), 0.0, 1.0))
+
+    def close(self) -> None:
+        if self._closed:
+            return
+        self._closed = True
+        atexit.unregister(self.close)
+        self.bus.close()
+
+    def __enter__(self) -> LeaderArm:
+        return self
+
+    def __exit__(self, *exc_info) -> None:
+        self.close()
