@@ -1,0 +1,327 @@
+"""The two Koch v1.1 arms in MuJoCo: scene composition, ``KochScene`` and ``MujocoArm``.
+
+``scene.xml`` describes the world (table, mount sites, reach planes, targets, cameras);
+``leader.xml`` and ``follower.xml`` describe one robot each. :func:`compose_scene` attaches
+each robot file at its mount site with ``dm_control.mjcf`` under the prefix ``leader/`` or
+``follower/``. :func:`compose_arm` puts one robot at the same mount in an otherwise empty
+world, so world coordinates agree between the scene, a standalone arm and
+:mod:`jenkins_env.kinematics`.
+
+One control tick (:data:`~jenkins_env.constants.BIN_S`) is
+:data:`~jenkins_env.constants.PHYSICS_SUBSTEPS` MuJoCo steps of
+:data:`~jenkins_env.constants.PHYSICS_TIMESTEP_S`, checked when a model is built.
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering; must precede the mujoco import
+
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+from dm_control import mjcf  # noqa: E402
+
+from jenkins_env.arm import Arm, validate_joint_vector  # noqa: E402
+from jenkins_env.constants import BIN_S, JOINT_NAMES, PHYSICS_SUBSTEPS, check_timing  # noqa: E402
+from jenkins_env.errors import unknown_name  # noqa: E402
+from jenkins_env.resources import asset_path  # noqa: E402
+
+ARM_NAMES: tuple[str, ...] = ("leader", "follower")
+"""The two arms, in the order they are attached to the scene (and laid out in ``qpos``)."""
+
+MAX_SPEED_RAD_S: dict[str, np.ndarray] = {
+    # Datasheet no-load speeds: XL430-W250 57 rpm (11.1 V), XL330-M288 103 rpm, XL330-M077 383 rpm (5 V).
+    "follower": np.array([57, 57, 103, 103, 103, 103]) * (2 * np.pi / 60),
+    "leader": np.full(6, 383) * (2 * np.pi / 60),
+}
+"""Servo no-load speed per joint (rad/s); times ``BIN_S`` it bounds a joint target's step per tick."""
+
+
+def check_arm_name(name: str) -> str:
+    """Return ``name`` if it is ``"leader"`` or ``"follower"``, else raise listing both."""
+    if name not in ARM_NAMES:
+        raise unknown_name("arm", name, ARM_NAMES)
+    return name
+
+
+def _robot(name: str) -> tuple[mjcf.RootElement, np.ndarray, np.ndarray]:
+    """Parse a robot file; return it without its keyframe, plus the ``home`` qpos and ctrl.
+
+    dm_control does not merge keyframes of attached models, so the composers rebuild ``home``
+    for the whole world from each robot's own ``home``.
+    """
+    robot = mjcf.from_path(str(asset_path(f"{check_arm_name(name)}.xml")))
+    key = robot.find("key", "home")
+    qpos, ctrl = np.asarray(key.qpos, dtype=float), np.asarray(key.ctrl, dtype=float)
+    key.remove()
+    return robot, qpos, ctrl
+
+
+def compose_scene() -> mjcf.RootElement:
+    """The full scene: ``scene.xml`` with both robots attached at their mount sites."""
+    world = mjcf.from_path(str(asset_path("scene.xml")))
+    home_qpos, home_ctrl, home_mpos = [], [], []
+    for name in ARM_NAMES:
+        robot, qpos, ctrl = _robot(name)
+        world.find("site", f"{name}_mount").attach(robot)
+        home_qpos.append(qpos)
+        home_ctrl.append(ctrl)
+    for body in world.find_all("body"):
+        if body.mocap == "true" or body.mocap is True:
+            home_mpos.append(np.asarray(body.pos, dtype=float))
+    world.keyframe.add(
+        "key",
+        name="home",
+        qpos=np.concatenate(home_qpos),
+        ctrl=np.concatenate(home_ctrl),
+        mpos=np.concatenate(home_mpos),
+    )
+    return world
+
+
+def mount_position(name: str) -> np.ndarray:
+    """World position (m) of an arm's base: the ``<name>_mount`` site of ``scene.xml``."""
+    world = mjcf.from_path(str(asset_path("scene.xml")))
+    return np.asarray(world.find("site", f"{check_arm_name(name)}_mount").pos, dtype=float)
+
+
+def compose_arm(name: str) -> mjcf.RootElement:
+    """One robot at its scene mount in an empty world (a light, no table), prefix ``<name>/``."""
+    robot, qpos, ctrl = _robot(name)
+    world = mjcf.RootElement(model=f"koch_v1_1_{name}")
+    world.worldbody.add("light", name="top", pos=[0, 0, 1.2], dir=[0, 0, -1], directional=True)
+    mount = world.worldbody.add("site", name=f"{name}_mount", pos=mount_position(name), group=4)
+    mount.attach(robot)
+    world.keyframe.add("key", name="home", qpos=qpos, ctrl=ctrl)
+    return world
+
+
+def compile_model(root: mjcf.RootElement) -> mujoco.MjModel:
+    """Compile a composed MJCF tree and check its timestep against the shared timing."""
+    model = mujoco.MjModel.from_xml_string(root.to_xml_string(), root.get_assets())
+    check_timing(model.opt.timestep)
+    return model
+
+
+def site_names(model: mujoco.MjModel, arm_name: str) -> list[str]:
+    """Names of ``arm_name``'s sites in ``model``, without the ``<arm>/`` prefix."""
+    prefix = f"{arm_name}/"
+    names = [model.site(i).name for i in range(model.nsite)]
+    return [name[len(prefix) :] for name in names if name.startswith(prefix)]
+
+
+def site_id(model: mujoco.MjModel, arm_name: str, site: str) -> int:
+    """Index of ``arm_name``'s ``site`` in ``model``; unknown names raise listing the valid ones."""
+    index = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, f"{arm_name}/{site}")
+    if index < 0:
+        raise unknown_name("site", site, site_names(model, arm_name))
+    return index
+
+
+class _Physics:
+    """One ``MjModel``/``MjData`` pair and its tick counter, shared by the arms in it."""
+
+    def __init__(self, model: mujoco.MjModel) -> None:
+        self.model = model
+        self.data = mujoco.MjData(model)
+        self.home_key = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_KEY, "home")
+        self.ticks = 0
+
+    def step(self) -> None:
+        mujoco.mj_step(self.model, self.data, nstep=PHYSICS_SUBSTEPS)
+        # mj_step leaves positions of the state before its last integration; refresh them.
+        mujoco.mj_kinematics(self.model, self.data)
+        self.ticks += 1
+
+    def reset(self) -> None:
+        mujoco.mj_resetDataKeyframe(self.model, self.data, self.home_key)
+        mujoco.mj_forward(self.model, self.data)
+        self.ticks = 0
+
+
+class MujocoArm(Arm):
+    """A Koch v1.1 arm in MuJoCo, possibly sharing its physics with the other arm.
+
+    Joint targets go to the position actuators (named like the joints). In a
+    :class:`KochScene` the arms share one physics: ``tick()`` on an arm advances it unless the
+    other arm already advanced it this control cycle, so ticking both arms (or the scene once)
+    moves the world by one 20 ms tick.
+    """
+
+    def __init__(self, physics: _Physics, name: str) -> None:
+        self.name = check_arm_name(name)
+        self._physics = physics
+        model = physics.model
+        prefix = f"{name}/"
+        joints = [model.joint(prefix + joint) for joint in JOINT_NAMES]
+        self._qpos_adr = np.array([j.qposadr[0] for j in joints])
+        self._dof_adr = np.array([j.dofadr[0] for j in joints])
+        self._act_ids = np.array([model.actuator(prefix + joint).id for joint in JOINT_NAMES])
+        self._lower = np.array([j.range[0] for j in joints])
+        self._upper = np.array([j.range[1] for j in joints])
+        self._max_step = MAX_SPEED_RAD_S[name] * BIN_S
+        self._ee_site = site_id(model, name, "ee")
+        key = physics.home_key
+        self._home = model.key_qpos[key][self._qpos_adr].copy()
+        self._targets = self._home.copy()
+        self._ticks_seen = physics.ticks
+
+    @classmethod
+    def standalone(cls, name: str) -> MujocoArm:
+        """One arm alone in its own physics (at its scene mount); ``tick()`` steps it."""
+        physics = _Physics(compile_model(compose_arm(name)))
+        physics.reset()
+        arm = cls(physics, name)
+        return arm
+
+    @property
+    def model(self) -> mujoco.MjModel:
+        return self._physics.model
+
+    @property
+    def data(self) -> mujoco.MjData:
+        return self._physics.data
+
+    @property
+    def lower_limits(self) -> np.ndarray:
+        return self._lower.copy()
+
+    @property
+    def upper_limits(self) -> np.ndarray:
+        return self._upper.copy()
+
+    @property
+    def max_step(self) -> np.ndarray:
+        return self._max_step.copy()
+
+    @property
+    def home(self) -> np.ndarray:
+        """Joint positions of the ``home`` keyframe (rad)."""
+        return self._home.copy()
+
+    @property
+    def targets(self) -> np.ndarray:
+        """The joint targets last sent (rad)."""
+        return self._targets.copy()
+
+    def read_joints(self) -> np.ndarray:
+        return self._physics.data.qpos[self._qpos_adr].copy()
+
+    def read_velocities(self) -> np.ndarray:
+        """Present joint velocities (rad/s), shape (6,)."""
+        return self._physics.data.qvel[self._dof_adr].copy()
+
+    def send_targets(self, targets: np.ndarray) -> np.ndarray:
+        sent = self.clip_targets(targets, self._targets)
+        self._physics.data.ctrl[self._act_ids] = sent
+        self._targets = sent
+        return sent.copy()
+
+    def tick(self) -> None:
+        if self._ticks_seen == self._physics.ticks:
+            self._physics.step()
+        self._ticks_seen = self._physics.ticks
+
+    def reset(self, qpos: np.ndarray | None = None) -> np.ndarray:
+        q = self._home if qpos is None else validate_joint_vector(qpos, "qpos")
+        q = np.clip(q, self._lower, self._upper)
+        data = self._physics.data
+        data.qpos[self._qpos_adr] = q
+        data.qvel[self._dof_adr] = 0.0
+        data.ctrl[self._act_ids] = q
+        self._targets = q.copy()
+        mujoco.mj_forward(self._physics.model, data)
+        return self.read_joints()
+
+    def ee_position(self) -> np.ndarray:
+        """End-effector (site ``ee``) position in world metres, shape (3,)."""
+        return self._physics.data.site_xpos[self._ee_site].copy()
+
+    def _after_scene_reset(self) -> None:
+        self._targets = self._physics.data.ctrl[self._act_ids].copy()
+        self._ticks_seen = self._physics.ticks
+
+
+class KochScene:
+    """Leader and follower on one table in one MuJoCo physics (``scene.xml``, composed).
+
+    ``tick()`` advances one 20 ms control tick; ``set_target`` moves an arm's target marker;
+    ``render`` draws a named camera offscreen (``MUJOCO_GL=egl``).
+    """
+
+    def __init__(self) -> None:
+        self._physics = _Physics(compile_model(compose_scene()))
+        self._physics.reset()
+        self.leader = MujocoArm(self._physics, "leader")
+        self.follower = MujocoArm(self._physics, "follower")
+        model = self._physics.model
+        self._target_mocap = {
+            name: model.body_mocapid[model.body(f"{name}_target").id] for name in ARM_NAMES
+        }
+        self._renderers: dict[tuple[int, int], mujoco.Renderer] = {}
+
+    @property
+    def model(self) -> mujoco.MjModel:
+        return self._physics.model
+
+    @property
+    def data(self) -> mujoco.MjData:
+        return self._physics.data
+
+    @property
+    def time(self) -> float:
+        """Simulated time since the last reset (s)."""
+        return float(self._physics.data.time)
+
+    def arm(self, name: str) -> MujocoArm:
+        """The arm called ``"leader"`` or ``"follower"``."""
+        return {"leader": self.leader, "follower": self.follower}[check_arm_name(name)]
+
+    def tick(self) -> None:
+        """Advance both arms by one control tick (``PHYSICS_SUBSTEPS`` MuJoCo steps)."""
+        self._physics.step()
+        self.leader._ticks_seen = self.follower._ticks_seen = self._physics.ticks
+
+    def reset(self) -> None:
+        """Both arms and the targets back to the ``home`` keyframe, time to zero."""
+        self._physics.reset()
+        self.leader._after_scene_reset()
+        self.follower._after_scene_reset()
+
+    def set_target(self, xyz, arm: str = "follower") -> None:
+        """Move ``arm``'s target marker to ``xyz`` (world metres)."""
+        point = np.asarray(xyz, dtype=float)
+        if point.shape != (3,) or not np.all(np.isfinite(point)):
+            raise ValueError(f"target must be 3 finite numbers (x, y, z in m); got {xyz!r}")
+        self._physics.data.mocap_pos[self._target_mocap[check_arm_name(arm)]] = point
+
+    def target(self, arm: str = "follower") -> np.ndarray:
+        """Position of ``arm``'s target marker (world metres)."""
+        return self._physics.data.mocap_pos[self._target_mocap[check_arm_name(arm)]].copy()
+
+    def camera_names(self) -> list[str]:
+        return [self.model.camera(i).name for i in range(self.model.ncam)]
+
+    def render(self, camera: str = "overview", width: int = 640, height: int = 480) -> np.ndarray:
+        """Draw ``camera`` offscreen; an (height, width, 3) uint8 RGB image."""
+        if camera not in self.camera_names():
+            raise unknown_name("camera", camera, self.camera_names())
+        renderer = self._renderers.get((width, height))
+        if renderer is None:
+            renderer = mujoco.Renderer(self.model, height=height, width=width)
+            self._renderers[(width, height)] = renderer
+        renderer.update_scene(self._physics.data, camera=camera)
+        return renderer.render()
+
+    def close(self) -> None:
+        """Free the offscreen renderers."""
+        for renderer in self._renderers.values():
+            renderer.close()
+        self._renderers.clear()
+
+    def __enter__(self) -> KochScene:
+        return self
+
+    def __exit__(self, *exc_info) -> None:
+        self.close()
