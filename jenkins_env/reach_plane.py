@@ -16,7 +16,7 @@ Two spaces meet here:
 to 0.06 m, inside the plane's 0.08 m half-width, leaving 2 cm (4 cm of hand travel) for
 overshoot; a 1 m/s hand moves the end-effector at 0.5 m/s.
 
-The plane origin and half-width of each arm come from the ``<arm>_reach_plane`` geom in
+The plane origin and half-width of each arm come from the ``<arm>_reach_plane`` site in
 ``assets/koch_v1_1/scene.xml`` (``pos`` and the first ``size``): 0.20 m in front of the arm's
 base, 0.05 m above the table, 0.08 m half-width. There every point is reachable with at least
 0.3 rad to spare at each of the first four joints (checked by the tests).
@@ -58,14 +58,14 @@ def robot_to_hand(v) -> np.ndarray:
 
 @functools.cache
 def _plane_geoms() -> dict[str, tuple[tuple[float, ...], tuple[float, ...]]]:
-    """``{arm: (pos, size)}`` of the ``<arm>_reach_plane`` geoms in scene.xml."""
+    """``{arm: (pos, size)}`` of the ``<arm>_reach_plane`` sites in scene.xml."""
     root = ET.parse(asset_path("scene.xml")).getroot()
     planes = {}
-    for geom in root.iter("geom"):
-        name = geom.get("name", "")
+    for site in root.iter("site"):
+        name = site.get("name", "")
         if name.endswith("_reach_plane"):
-            pos = tuple(float(x) for x in geom.get("pos").split())
-            size = tuple(float(x) for x in geom.get("size").split())
+            pos = tuple(float(x) for x in site.get("pos").split())
+            size = tuple(float(x) for x in site.get("size").split())
             planes[name.removesuffix("_reach_plane")] = (pos, size)
     return planes
 

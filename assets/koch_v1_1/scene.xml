@@ -45,12 +45,12 @@
 
     <!--
       Reach planes: horizontal squares the end-effectors move in (jenkins_env.reach_plane reads
-      pos = plane origin in world metres and the first two sizes = half-widths from here).
+      pos = plane origin in world metres and size[0] = half-width from here; sites cast no shadow).
     -->
-    <geom name="leader_reach_plane" type="box" pos="0.2 0.25 0.05" size="0.08 0.08 0.0005"
-      material="reach_plane" contype="0" conaffinity="0" group="1"/>
-    <geom name="follower_reach_plane" type="box" pos="0.2 -0.25 0.05" size="0.08 0.08 0.0005"
-      material="reach_plane" contype="0" conaffinity="0" group="1"/>
+    <site name="leader_reach_plane" type="box" pos="0.2 0.25 0.05" size="0.08 0.08 0.0005"
+      material="reach_plane" group="1"/>
+    <site name="follower_reach_plane" type="box" pos="0.2 -0.25 0.05" size="0.08 0.08 0.0005"
+      material="reach_plane" group="1"/>
 
     <!-- Targets: mocap markers moved by KochScene.set_target. -->
     <body name="leader_target" mocap="true" pos="0.2 0.25 0.05">
