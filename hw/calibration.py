@@ -15,7 +15,7 @@ import sys
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -88,8 +88,14 @@ class Calibration:
             "version": VERSION,
             "arm": self.arm,
             "joints": {
-                j.joint: {k: v for k, v in asdict(j).items() if k != "joint"}
-                | {"model_number": MODEL_NUMBERS[j.model]}
+                j.joint: {
+                    "id": j.servo_id,
+                    "model": j.model,
+                    "model_number": MODEL_NUMBERS[j.model],
+                    "homing_offset": j.homing_offset,
+                    "range_min": j.range_min,
+                    "range_max": j.range_max,
+                }
                 for j in self.joints
             },
         }
