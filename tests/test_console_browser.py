@@ -117,8 +117,8 @@ def toy(tmp_path_factory):
 
 
 @contextmanager
-def serve(models_dir):
-    srv = ConsoleServer(("127.0.0.1", 0), models_dir)
+def serve(models_dir, ort_dir=ORT_DIST_DIR):
+    srv = ConsoleServer(("127.0.0.1", 0), models_dir, ort_dir=ort_dir)
     thread = threading.Thread(target=srv.serve_forever, daemon=True)
     thread.start()
     try:
@@ -261,7 +261,7 @@ def test_toy_deterministic_probabilities_match_torch(browser, toy):
         prev = torch.tensor(counts[t : t + 1], dtype=torch.float32)
 
 
-def test_malformed_or_missing_model_files_show_an_error(browser, toy, tmp_path):
+def test_malformed_or_missing_files_show_an_error(browser, toy, tmp_path):
     from selenium.webdriver.common.by import By
     from selenium.webdriver.support import expected_conditions
     from selenium.webdriver.support.ui import WebDriverWait
@@ -273,8 +273,13 @@ def test_malformed_or_missing_model_files_show_an_error(browser, toy, tmp_path):
     incomplete = tmp_path / "incomplete"
     shutil.copytree(folder, incomplete)
     (incomplete / "decoder.onnx").unlink()
-    for models_dir, words in ((broken, "encoder.onnx"), (incomplete, "lacks decoder.onnx")):
-        with serve(models_dir) as url:
+    cases = (
+        (broken, ORT_DIST_DIR, "encoder.onnx is not a usable ONNX model"),
+        (incomplete, ORT_DIST_DIR, "lacks decoder.onnx"),
+        (folder, tmp_path / "no-node-modules", "npm ci --prefix"),
+    )
+    for models_dir, ort_dir, words in cases:
+        with serve(models_dir, ort_dir) as url:
             browser.get(url)
             box = WebDriverWait(browser, 20).until(
                 expected_conditions.visibility_of_element_located((By.ID, "error"))
@@ -284,50 +289,76 @@ def test_malformed_or_missing_model_files_show_an_error(browser, toy, tmp_path):
     browser.save_screenshot(str(screenshot_path))
 
 
-@pytest.mark.skipif(not (SHIPPED / "encoder.onnx").is_file(), reason="no shipped ONNX export yet")
-def test_shipped_models_match_python_streaming_encoder(browser):
-    from jenkins_env.encoders import load_encoder
+@pytest.fixture(scope="module")
+def untrained_transformer(tmp_path_factory, toy):
+    """A paper-sized transformer with random weights, exported by `jenkins export-onnx`'s code."""
+    from jenkins_env.encoders import TransformerEncoder
+    from jenkins_env.encoders.model import SpikeTransformer, TransformerConfig
+    from jenkins_env.onnx_export import export_encoder
 
-    encoder = load_encoder("transformer")
-    card = json.loads((SHIPPED / "encoder.json").read_text())
+    torch.manual_seed(0)
+    model = SpikeTransformer(TransformerConfig(n_units=TOY_UNITS)).eval()
+    model.set_velocity_stats([0.0, 0.0], [0.2, 0.2])
+    folder = tmp_path_factory.mktemp("transformer_onnx")
+    export_encoder(model, folder, {"temperature": 1.0}, steps=2)
+    for name in ("decoder.onnx", "decoder.json"):
+        shutil.copyfile(toy[0] / name, folder / name)
+    return folder, TransformerEncoder(model, {"temperature": 1.0})
+
+
+def compare_with_python_stream(browser, models_dir, encoder, n_steps, seed):
+    """Step the Python encoder, replay its uniform draws and counts in the page, compare.
+
+    Returns the page's median encoder step time (ms) over a further 200 live-sized steps.
+    """
+    card = json.loads((models_dir / "encoder.json").read_text())
     n_units = card["n_units"]
-    n_steps = 40
     angle = np.linspace(0, 2 * np.pi, n_steps)
     velocity = 0.3 * np.stack([np.cos(angle), np.sin(angle)], 1)
-    rng = np.random.default_rng(11)
+    rng = np.random.default_rng(seed)
     encoder.reset(1)
     py_probs, py_counts = [], []
     for t in range(n_steps):
-        ahead = np.repeat(velocity[t][None, None], 40, axis=1)
+        ahead = np.repeat(velocity[t][None, None], card["lookahead_bins"], axis=1)
         py_counts.append(encoder.step(ahead, [rng])[0])
         py_probs.append(encoder.last_probs[0])
-    uniforms = np.random.default_rng(11).random((n_steps, n_units))  # the same draws as above
-    with serve(SHIPPED) as url:
+    uniforms = np.random.default_rng(seed).random((n_steps, n_units))  # the draws made above
+    inputs = {
+        "velocity": velocity.tolist(),
+        "uniforms": uniforms.tolist(),
+        "feedback": np.asarray(py_counts).tolist(),
+        "temperature": encoder.temperature,
+    }
+    with serve(models_dir) as url:
         open_console(browser, url)
-        out = call(
-            browser,
-            "window.jenkins.runDeterministic("
-            + json.dumps(
-                {
-                    "velocity": velocity.tolist(),
-                    "uniforms": uniforms.tolist(),
-                    "feedback": np.asarray(py_counts).tolist(),
-                    "temperature": encoder.temperature,
-                }
-            )
-            + ")",
-        )
+        out = call(browser, f"window.jenkins.runDeterministic({json.dumps(inputs)})")
         timing = call(
             browser,
             "window.jenkins.runDeterministic({velocity: Array(200).fill([0.2, -0.1])})"
             ".then((o) => o.encode_ms)",
         )
-    probs = np.asarray(out["probs"]).reshape(n_steps, n_units, 9)
+    probs = np.asarray(out["probs"]).reshape(n_steps, n_units, -1)
     np.testing.assert_allclose(probs, np.asarray(py_probs), atol=1e-4)
     agree = (np.asarray(out["counts"]) == np.asarray(py_counts)).mean()
     assert agree > 0.999, f"only {agree:.4%} of sampled counts equal Python's for the same draws"
-    step_ms = statistics.median(timing[20:])
-    print(f"in-browser encoder step (wasm, 1 thread): median {step_ms:.2f} ms per 20 ms bin")
+    return statistics.median(timing[20:])
+
+
+def test_exported_transformer_matches_python_streaming_encoder(browser, untrained_transformer):
+    folder, encoder = untrained_transformer
+    context = json.loads((folder / "encoder.json").read_text())["context_bins"]
+    step_ms = compare_with_python_stream(browser, folder, encoder, n_steps=context + 16, seed=11)
+    print(f"in-browser encoder step, paper-sized untrained transformer: {step_ms:.2f} ms per bin")
+
+
+@pytest.mark.skipif(not (SHIPPED / "encoder.onnx").is_file(), reason="no shipped ONNX export yet")
+def test_shipped_export_matches_python_streaming_encoder(browser):
+    from jenkins_env.encoders import load_encoder
+
+    step_ms = compare_with_python_stream(browser, SHIPPED, load_encoder("transformer"), 80, seed=12)
+    print(
+        f"in-browser encoder step (wasm, 1 thread), shipped models: {step_ms:.2f} ms per 20 ms bin"
+    )
 
 
 @pytest.mark.skipif(not (SHIPPED / "encoder.onnx").is_file(), reason="no shipped ONNX export yet")

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import signal
 import sys
 import threading
 from http import HTTPStatus
@@ -143,6 +144,10 @@ class ConsoleHandler(BaseHTTPRequestHandler):
             self.wfile.write(body)
 
 
+def _stop_on_sigterm(signum, frame):
+    raise KeyboardInterrupt
+
+
 def main(argv: list[str], prog: str) -> int:
     parser = argparse.ArgumentParser(
         prog=prog,
@@ -181,6 +186,7 @@ def main(argv: list[str], prog: str) -> int:
     if status["missing_models"]:
         print(f"warning: {models_dir} lacks {', '.join(status['missing_models'])}", file=sys.stderr)
     print(f"jenkins console: open {server.url} (Ctrl-C stops)", file=sys.stderr, flush=True)
+    signal.signal(signal.SIGTERM, _stop_on_sigterm)
     try:
         server.serve_forever()
     except KeyboardInterrupt:

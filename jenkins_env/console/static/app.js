@@ -35,6 +35,7 @@ function showError(message) {
   box.textContent = `The console cannot run: ${message}`;
   box.hidden = false;
   stopLoop();
+  for (const button of document.querySelectorAll("button, input")) button.disabled = true;
   readyReject(new Error(message));
 }
 

@@ -40,7 +40,10 @@ async function loadSession(ort, url, inputs, outputs) {
   try {
     session = await ort.InferenceSession.create(bytes, { executionProviders: ["wasm"] });
   } catch (err) {
-    throw new ModelError(`${url} is not a usable ONNX model: ${err.message || err}`);
+    throw new ModelError(
+      `${url} is not a usable ONNX model: ${err.message || err}\n` +
+        "Re-export it with `jenkins export-onnx --out DIR` and start `jenkins console --models DIR`.",
+    );
   }
   const lacks = (have, want) => want.filter((name) => !have.includes(name));
   const badIn = lacks(session.inputNames, inputs);
