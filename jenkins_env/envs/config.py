@@ -12,6 +12,7 @@ from pathlib import Path
 
 from jenkins_env.constants import BIN_S, DEFAULT_DECAY
 from jenkins_env.errors import unknown_name
+from jenkins_env.reach_plane import HAND_TARGET_RADIUS_M
 
 TASKS = ("center_out", "track")
 INTENTIONS = ("feedback", "open_loop")
@@ -36,13 +37,13 @@ class EnvConfig:
     max_episode_s: float = 4.0
     # centre-out task
     n_targets: int = 8
-    target_distance_m: float = 0.08
+    target_distance_m: float = HAND_TARGET_RADIUS_M
     target_window_m: float = 0.02
     center_hold_s: float = 0.2
     delay_s: tuple[float, float] = (0.2, 0.4)
     hold_s: float = 0.3
     # tracking task (a circle traced at constant speed after a smooth spiral-out)
-    track_radius_m: float = 0.06
+    track_radius_m: float = 0.08
     track_period_s: float = 4.0
     track_ramp_s: float = 1.0
     track_success_fraction: float = 0.75

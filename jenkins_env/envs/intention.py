@@ -50,7 +50,8 @@ class IntentionStep:
 
     ``lookahead`` (LOOKAHEAD_BINS, 2): intended velocity of this bin and the planned ones
     after it (row 0 is ``intended_velocity``); ``plan`` (LOOKAHEAD_BINS + 1, 2): the planned
-    cursor positions from now on (row 1 is where a perfect decoder puts the cursor next).
+    cursor positions from now on (row 0 is the cursor, row 1 is where a perfect decoder puts
+    it next).
     """
 
     lookahead: np.ndarray
@@ -64,12 +65,15 @@ class IntentionStep:
 class Intention:
     """Plans along a reference path, open loop or correcting the follower's observed error.
 
-    ``feedback``: each step the plan starts from the follower's end-effector position
-    (in hand space) and rejoins the reference with time constant ``tau_s``
-    (``p[t+k] = r[t+k] + (f[t] - r[t]) * exp(-k dt / tau)``), and the command is relative
-    to the actual cursor, as a user who sees the arm corrects decoding errors.
-    ``open_loop``: the plan is the reference and the cursor is assumed on it (the paper's
-    leader-to-follower replay; the command ignores what the follower does).
+    ``feedback``: each step the user plans a movement from where it sees the follower's end
+    effector (hand space) that rejoins the reference with time constant ``tau_s``
+    (``p[t+k] = r[t+k] + (f[t] - r[t]) * exp(-k dt / tau)``) and asks the cursor to make that
+    movement from where the cursor is: the planned cursor path is ``c[t] + p[t+k] - f[t]``.
+    Planning from the follower corrects decoding errors the user sees; moving the cursor by
+    the planned displacement (not onto the planned position) lets the cursor absorb a steady
+    offset between cursor and arm (gravity sag, IK residual), like integral action, instead
+    of chasing the arm's lag. ``open_loop``: the cursor path is the reference and the cursor
+    is assumed on it (the paper's leader-to-follower replay; the command ignores the arm).
     Intended velocities are clipped to ``+-velocity_limit`` per axis.
     """
 
@@ -98,16 +102,15 @@ class Intention:
         self.reference = reference
 
     def step(self, t_s: float, follower: np.ndarray, cursor: np.ndarray) -> IntentionStep:
-        """The plan and intended velocities at time ``t_s`` given the follower and cursor (hand m)."""
+        """The cursor plan and intended velocities at ``t_s`` for the follower and cursor (hand m)."""
         if self.reference is None:
             raise RuntimeError("call Intention.reset(reference) before step")
         plan = self.reference(t_s + self._offsets)
         if self.mode == "feedback":
-            plan = plan + (np.asarray(follower, dtype=float) - plan[0]) * self._correction
-            here = np.asarray(cursor, dtype=float)
-        else:
-            here = plan[0]
-        previous = np.concatenate([here[None], plan[1:-1]])
-        lookahead = (plan[1:] - self.decay * previous) / self.dt
+            movement = (plan - plan[0]) + (np.asarray(follower, dtype=float) - plan[0]) * (
+                self._correction - 1.0
+            )
+            plan = np.asarray(cursor, dtype=float) + movement
+        lookahead = (plan[1:] - self.decay * plan[:-1]) / self.dt
         np.clip(lookahead, -self.velocity_limit, self.velocity_limit, out=lookahead)
         return IntentionStep(lookahead=lookahead, plan=plan)
