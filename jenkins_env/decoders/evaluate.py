@@ -1,0 +1,66 @@
+"""``jenkins eval decoder``: score a decoder checkpoint on a split of an NWB session.
+
+R² is sklearn's ``r2_score`` (per velocity component, averaged uniformly) on hand velocity,
+over every bin of the split's trials, with the decoder reset at each trial start.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from jenkins_env.cli_output import add_json_flag, emit, fail
+from jenkins_env.errors import JenkinsError
+from jenkins_env.metrics import r2_per_dim
+
+SPLITS = ("test", "val", "train", "all")
+
+
+def evaluate_decoder(decoder, session) -> dict:
+    """``{"r2", "r2_xy": {"x", "y"}, "n_bins", "n_trials"}`` of ``decoder`` on ``session``."""
+    predicted = decoder.predict(session.counts, session.trial_starts)
+    per_dim = r2_per_dim(session.velocity, predicted)
+    return {
+        "r2": float(per_dim.mean()),
+        "r2_xy": {"x": float(per_dim[0]), "y": float(per_dim[1])},
+        "n_bins": session.n_bins,
+        "n_trials": session.n_trials,
+    }
+
+
+def main(argv: list[str], prog: str) -> int:
+    parser = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
+    parser.add_argument(
+        "--nwb", required=True, help="NWB session to score on (DANDI 000070 layout)"
+    )
+    parser.add_argument(
+        "--decoder",
+        default="mlp",
+        help="checkpoint folder (e.g. DIR/mlp from `jenkins train decoder`) or a shipped "
+        "decoder: mlp, ridge, kalman (default: mlp)",
+    )
+    parser.add_argument(
+        "--split", choices=SPLITS, default="test", help="trials to score (default: test)"
+    )
+    add_json_flag(parser)
+    args = parser.parse_args(argv)
+
+    from jenkins_env.data import read_session, split_session
+    from jenkins_env.decoders.loading import load_decoder
+
+    try:
+        session = read_session(args.nwb)
+        decoder = load_decoder(args.decoder, n_units=session.n_units)
+        part = session if args.split == "all" else split_session(session)[args.split]
+    except (JenkinsError, OSError, ValueError) as exc:
+        return fail(str(exc), args.json)
+    result = {
+        "decoder": decoder.kind,
+        "checkpoint": str(args.decoder),
+        "nwb": args.nwb,
+        "split": args.split,
+        **evaluate_decoder(decoder, part),
+        "same_data_as_training": decoder.card.get("training_data", {}).get("fingerprint")
+        == session.fingerprint,
+    }
+    emit(result, args.json)
+    return 0

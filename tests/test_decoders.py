@@ -1,0 +1,214 @@
+"""Decoders: batch equals streaming, training beats the mean, bad input and checkpoints refused."""
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from jenkins_env.decoders import (
+    DECODERS,
+    Decoder,
+    KalmanConfig,
+    MLPConfig,
+    fit_kalman,
+    fit_mlp,
+    fit_ridge,
+    load_decoder,
+)
+from jenkins_env.decoders.windows import StreamingWindowedLinear, windowed_linear
+from jenkins_env.errors import CheckpointError
+
+
+def toy_session(n_trials=30, n_units=12, seed=0, lead_bins=3):
+    """Linear-Poisson toy: cosine-tuned units lead a bell-shaped reach per trial by a few bins."""
+    rng = np.random.default_rng(seed)
+    lengths = rng.integers(40, 80, n_trials)
+    starts = np.concatenate([[0], np.cumsum(lengths)])
+    velocity, position = [], []
+    for n in lengths:
+        angle = rng.uniform(0, 2 * np.pi)
+        speed = 0.3 * np.sin(np.pi * np.linspace(0, 1, n)) ** 2
+        v = np.column_stack([np.cos(angle) * speed, np.sin(angle) * speed])
+        velocity.append(v)
+        position.append(np.cumsum(v, axis=0) * 0.02)
+    velocity, position = np.concatenate(velocity), np.concatenate(position)
+    preferred = rng.normal(size=(n_units, 2))
+    preferred /= np.linalg.norm(preferred, axis=1, keepdims=True)
+    ahead = np.concatenate([velocity[lead_bins:], np.zeros((lead_bins, 2))])
+    counts = rng.poisson(np.clip(0.3 + 4 * ahead @ preferred.T, 0, None))
+    return counts, position, velocity, starts
+
+
+@pytest.fixture(scope="module")
+def toy():
+    return toy_session()
+
+
+@pytest.fixture(scope="module")
+def toy_decoders(toy):
+    counts, position, velocity, starts = toy
+    return {
+        "mlp": fit_mlp(counts, velocity, starts, MLPConfig(epochs=2, lr=1e-3)),
+        "ridge": fit_ridge(counts, velocity, starts),
+        "kalman": fit_kalman(counts, position, velocity, starts, KalmanConfig(lags_bins=(2,))),
+    }
+
+
+def stream(decoder, counts, starts):
+    out = []
+    for lo, hi in zip(starts[:-1], starts[1:], strict=True):
+        decoder.reset()
+        out.extend(decoder.step(c) for c in counts[lo:hi])
+    return np.array(out)
+
+
+@pytest.mark.parametrize("name", sorted(DECODERS))
+def test_batch_equals_streaming(toy, toy_decoders, name):
+    counts, _, _, starts = toy
+    decoder = toy_decoders[name]
+    assert isinstance(decoder, Decoder)
+    batch = decoder.predict(counts, starts)
+    assert batch.shape == (len(counts), 2)
+    # Equal up to float32 rounding of the MLP (BLAS sums in another order); float64 otherwise.
+    tol = 1e-5 if name == "mlp" else 1e-10
+    np.testing.assert_allclose(stream(decoder, counts, starts), batch, rtol=0, atol=tol)
+
+
+def test_windows_never_cross_trials():
+    rng = np.random.default_rng(1)
+    weights, bias = rng.normal(size=(50, 3, 2)), rng.normal(size=2)
+    counts = rng.poisson(1.0, (30, 3)).astype(float)
+    joined = windowed_linear(counts, np.array([0, 10, 30]), weights, bias)
+    alone = windowed_linear(counts[10:], np.array([0, 20]), weights, bias)
+    np.testing.assert_allclose(joined[10:], alone)
+    # The first bin of a trial sees only itself (the rest of the window is zero counts).
+    np.testing.assert_allclose(joined[10], bias + counts[10] @ weights[0])
+    big = StreamingWindowedLinear(rng.normal(size=(50, 40, 400)).astype(np.float32), np.zeros(400))
+    sparse_counts = rng.poisson(0.1, (60, 40)).astype(float)
+    batch = windowed_linear(
+        sparse_counts,
+        np.array([0, 60]),
+        big._per_unit.reshape(40, 50, 400).transpose(1, 0, 2),
+        np.zeros(400),
+    )
+    np.testing.assert_allclose([big.step(c) for c in sparse_counts], batch, atol=1e-3)
+
+
+def test_mlp_torch_module_matches_numpy(toy, toy_decoders):
+    counts, _, _, starts = toy
+    decoder = toy_decoders["mlp"]
+    t = 70  # a bin whose whole window lies inside trial 0 or 1
+    trial = np.searchsorted(starts, t, side="right") - 1
+    t = max(t, starts[trial] + 49)
+    window = torch.tensor(counts[t - 49 : t + 1][None], dtype=torch.float32)
+    with torch.no_grad():
+        expected = decoder.torch_module()(window).numpy()[0]
+    np.testing.assert_allclose(decoder.predict(counts, starts)[t], expected, atol=1e-5)
+
+
+def test_mlp_training_is_deterministic(toy):
+    counts, _, velocity, starts = toy
+    a = fit_mlp(counts, velocity, starts, MLPConfig(epochs=1, seed=3))
+    b = fit_mlp(counts, velocity, starts, MLPConfig(epochs=1, seed=3))
+    assert all(torch.equal(a.weights()[k], b.weights()[k]) for k in a.weights())
+
+
+@pytest.mark.parametrize("name", sorted(DECODERS))
+def test_bad_input_gets_a_clear_error(toy_decoders, name):
+    decoder = toy_decoders[name]
+    with pytest.raises(ValueError, match="shape"):
+        decoder.step(np.zeros(decoder.n_units + 1))
+    with pytest.raises(ValueError, match="NaN"):
+        decoder.step(np.full(decoder.n_units, np.nan))
+    with pytest.raises(ValueError, match="shape"):
+        decoder.predict(np.zeros((10, decoder.n_units - 1)))
+    with pytest.raises(ValueError, match="trial_starts"):
+        decoder.predict(np.zeros((10, decoder.n_units)), np.array([2, 5]))
+
+
+def test_config_validation():
+    with pytest.raises(ValueError, match="device"):
+        MLPConfig(device="tpu")
+    with pytest.raises(ValueError, match="epochs"):
+        MLPConfig(epochs=0)
+
+
+@pytest.fixture(scope="module")
+def trained(tiny_nwb, tmp_path_factory):
+    from jenkins_env.train.decoder import main
+
+    out = tmp_path_factory.mktemp("decoders")
+    return out, _run(
+        main, ["--nwb", str(tiny_nwb), "--out", str(out), "--epochs", "8", "--lr", "1e-3", "--json"]
+    )
+
+
+def _run(main, argv, code=0):
+    import contextlib
+    import io
+
+    buffer = io.StringIO()
+    with contextlib.redirect_stdout(buffer):
+        assert main(argv, prog="jenkins train decoder") == code
+    return json.loads(buffer.getvalue().strip().splitlines()[-1])
+
+
+def test_training_beats_the_mean_on_held_out_trials(trained):
+    out, result = trained
+    assert set(result["r2"]) == set(DECODERS) and result["checkpoint"] == str(out / "mlp")
+    for name in DECODERS:
+        assert result["r2"][name] > 0.05, (name, result["r2"])
+        assert set(result["r2_xy"][name]) == {"x", "y"}
+        card = json.loads((out / name / "card.json").read_text())
+        assert card["kind"] == f"decoder/{name}" and card["n_units"] == 24
+        assert card["metrics"]["test"]["r2"] == pytest.approx(result["r2"][name])
+        assert card["training_data"]["fingerprint"] and card["command"].startswith(
+            "jenkins train decoder --nwb"
+        )
+
+
+def test_eval_command_reproduces_training_metrics(trained, tiny_nwb):
+    from jenkins_env.decoders.evaluate import main
+
+    out, result = trained
+    for name in DECODERS:
+        scored = _run(main, ["--nwb", str(tiny_nwb), "--decoder", str(out / name), "--json"])
+        assert scored["r2"] == pytest.approx(result["r2"][name], abs=1e-9)
+        assert scored["same_data_as_training"] is True
+
+
+def test_mismatched_checkpoint_is_refused(trained, tmp_path):
+    from jenkins_env.data import synthesize_session
+    from jenkins_env.decoders.evaluate import main
+
+    out, _ = trained
+    with pytest.raises(CheckpointError, match="n_units: the checkpoint expects 24, given 150"):
+        load_decoder(out / "mlp", n_units=150)
+    with pytest.raises(CheckpointError, match="pass one folder"):
+        load_decoder(out)
+    with pytest.raises(CheckpointError, match="mlp, ridge, kalman"):
+        load_decoder(tmp_path / "nowhere")
+    wide = synthesize_session(tmp_path / "wide.nwb", n_trials=12, n_units=150, seed=2)
+    error = _run(main, ["--nwb", str(wide), "--decoder", str(out / "ridge"), "--json"], code=1)
+    assert "expects 24, given 150" in error["error"]
+
+
+def test_same_command_trains_on_another_unit_count(tmp_path):
+    from jenkins_env.data import synthesize_session
+    from jenkins_env.train.decoder import main
+
+    wide = synthesize_session(tmp_path / "wide.nwb", n_trials=12, n_units=150, seed=2)
+    result = _run(
+        main, ["--nwb", str(wide), "--out", str(tmp_path / "out"), "--epochs", "1", "--json"]
+    )
+    assert result["n_units"] == 150
+    assert load_decoder(tmp_path / "out" / "kalman", n_units=150).n_units == 150
+
+
+def test_missing_shipped_checkpoint_says_how_to_train(monkeypatch, tmp_path):
+    import jenkins_env.decoders.loading as loading
+
+    monkeypatch.setattr(loading, "shipped_decoder_dir", lambda name: tmp_path / name)
+    with pytest.raises(CheckpointError, match="jenkins train decoder"):
+        load_decoder("ridge")
