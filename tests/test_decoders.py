@@ -195,8 +195,9 @@ def test_mismatched_checkpoint_is_refused(trained, tmp_path):
 
 
 def test_same_command_trains_on_another_unit_count(tmp_path):
-    from jenkins_env.data import synthesize_session
     from jenkins_env.train.decoder import main
+
+    from jenkins_env.data import synthesize_session
 
     wide = synthesize_session(tmp_path / "wide.nwb", n_trials=12, n_units=150, seed=2)
     result = _run(
