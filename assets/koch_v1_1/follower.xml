@@ -41,14 +41,14 @@
           <joint name="shoulder_lift" class="xl430" axis="0 -1 0" range="-1.57 0.6"/>
           <geom name="upper_arm_link" class="visual" type="capsule" size="0.011"
             fromto="0 0 0.02 0 0 0.092"/>
-          <geom name="elbow_servo" class="servo" size="0.0102 0.0118 0.0170" pos="0 0 0.108"/>
+          <geom name="elbow_servo" class="servo" size="0.01 0.013 0.017" pos="0 0 0.108"/>
           <geom name="upper_arm_collision" class="collision" type="capsule" size="0.011"
             fromto="0 0 0.02 0 0 0.108" mass="0.043"/>
           <body name="forearm" pos="0 0 0.108">
             <joint name="elbow_flex" class="xl330" axis="0 1 0" range="-1.57 1.45"/>
             <geom name="forearm_link" class="visual" type="capsule" size="0.01"
               fromto="0.016 0 0 0.084 0 0"/>
-            <geom name="wrist_flex_servo" class="servo" size="0.0102 0.0118 0.0170" pos="0.1 0 0"/>
+            <geom name="wrist_flex_servo" class="servo" size="0.01 0.013 0.017" pos="0.1 0 0"/>
             <geom name="forearm_collision" class="collision" type="capsule" size="0.01"
               fromto="0.016 0 0 0.1 0 0" mass="0.038"/>
             <body name="wrist" pos="0.1 0 0">
@@ -59,7 +59,7 @@
                 pos="0.022 0 0" mass="0.028"/>
               <body name="hand" pos="0.045 0 0">
                 <joint name="wrist_roll" class="xl330" axis="1 0 0" range="-3.14 3.14"/>
-                <geom name="gripper_servo" class="servo" size="0.0170 0.0118 0.0102"
+                <geom name="gripper_servo" class="servo" size="0.017 0.013 0.01"
                   pos="0.012 0 0.012"/>
                 <geom name="fixed_finger" class="visual" type="box" size="0.03 0.003 0.008"
                   pos="0.037 0.008 0"/>

@@ -25,37 +25,37 @@
   <worldbody>
     <body name="base" childclass="leader">
       <geom name="base_plate" class="visual" type="box" size="0.04 0.035 0.004" pos="0 0 0.004"/>
-      <geom name="base_column" class="visual" type="box" size="0.014 0.014 0.025" pos="0 0 0.033"/>
-      <geom name="pan_servo" class="servo" size="0.0102 0.0118 0.0085" pos="0 0 0.0665"/>
-      <geom name="base_collision" class="collision" type="box" size="0.04 0.035 0.0375"
-        pos="0 0 0.0375" mass="0.15"/>
+      <geom name="base_column" class="visual" type="box" size="0.014 0.014 0.0165" pos="0 0 0.0245"/>
+      <geom name="pan_servo" class="servo" size="0.01 0.013 0.017" pos="0 0 0.058"/>
+      <geom name="base_collision" class="collision" type="box" size="0.04 0.035 0.0205"
+        pos="0 0 0.0205" mass="0.15"/>
       <body name="shoulder" pos="0 0 0.075">
         <joint name="shoulder_pan" axis="0 0 1" range="-2.2 2.2"/>
-        <geom name="lift_servo" class="servo" size="0.0085 0.0118 0.0102" pos="0.018 0 0.005"/>
-        <geom name="shoulder_collision" class="collision" type="box" size="0.0085 0.0118 0.0102"
+        <geom name="lift_servo" class="servo" size="0.01 0.013 0.017" pos="0.018 0 0.005"/>
+        <geom name="shoulder_collision" class="collision" type="box" size="0.01 0.013 0.017"
           pos="0.018 0 0.005" mass="0.03"/>
         <body name="upper_arm" pos="0.018 0 0.005">
           <joint name="shoulder_lift" axis="0 -1 0" range="-1.57 0.6"/>
           <geom name="upper_arm_link" class="visual" type="capsule" size="0.008"
             fromto="0 0 0.016 0 0 0.079"/>
-          <geom name="elbow_servo" class="servo" size="0.0102 0.0118 0.0085" pos="0 0 0.095"/>
+          <geom name="elbow_servo" class="servo" size="0.01 0.017 0.013" pos="0 0 0.095"/>
           <geom name="upper_arm_collision" class="collision" type="capsule" size="0.008"
             fromto="0 0 0.016 0 0 0.095" mass="0.03"/>
           <body name="forearm" pos="0 0 0.095">
             <joint name="elbow_flex" axis="0 1 0" range="-1.57 1.45"/>
             <geom name="forearm_link" class="visual" type="capsule" size="0.008"
               fromto="0.016 0 0 0.084 0 0"/>
-            <geom name="wrist_flex_servo" class="servo" size="0.0102 0.0118 0.0085" pos="0.1 0 0"/>
+            <geom name="wrist_flex_servo" class="servo" size="0.01 0.017 0.013" pos="0.1 0 0"/>
             <geom name="forearm_collision" class="collision" type="capsule" size="0.008"
               fromto="0.016 0 0 0.1 0 0" mass="0.03"/>
             <body name="wrist" pos="0.1 0 0">
               <joint name="wrist_flex" axis="0 1 0" range="-2.0 2.0"/>
-              <geom name="roll_servo" class="servo" size="0.0118 0.0102 0.0085" pos="0.018 0 0"/>
-              <geom name="wrist_collision" class="collision" type="box" size="0.0118 0.0102 0.0085"
+              <geom name="roll_servo" class="servo" size="0.017 0.01 0.013" pos="0.018 0 0"/>
+              <geom name="wrist_collision" class="collision" type="box" size="0.017 0.01 0.013"
                 pos="0.018 0 0" mass="0.022"/>
               <body name="handle" pos="0.03 0 0">
                 <joint name="wrist_roll" axis="1 0 0" range="-3.14 3.14"/>
-                <geom name="trigger_servo" class="servo" size="0.0118 0.0085 0.0102"
+                <geom name="trigger_servo" class="servo" size="0.017 0.01 0.013"
                   pos="0.018 0 0"/>
                 <geom name="grip" class="visual" type="capsule" size="0.009" fromto="0.03 0 0 0.09 0 0"/>
                 <geom name="handle_collision" class="collision" type="capsule" size="0.009"
