@@ -68,10 +68,13 @@ def test_same_seed_same_trajectory_and_observations_never_share_memory(env):
 
 
 def test_randomness_comes_only_from_the_env_generator(env):
-    np.random.seed(0)
+    import torch
+
+    np.random.seed(0)  # noqa: NPY002 - the global generators must not matter
+    torch.manual_seed(0)
     first = _trajectory(env, seed=3, steps=10)
-    np.random.seed(1)
-    np.random.random(5)
+    np.random.seed(1)  # noqa: NPY002
+    torch.manual_seed(1)
     second = _trajectory(env, seed=3, steps=10)
     for a, b in zip(first, second, strict=True):
         np.testing.assert_array_equal(a, b)
