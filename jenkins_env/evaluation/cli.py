@@ -1,0 +1,130 @@
+"""``jenkins eval env``: score a decoder on a closed-loop suite, or build the leaderboard.
+
+Exit status 0 on success, 1 when a ``--baseline`` comparison finds a metric that got worse
+(so CI fails), 2 on bad arguments.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+from jenkins_env.cli_output import add_json_flag, emit, fail
+from jenkins_env.errors import JenkinsError
+
+
+def build_parser(prog: str) -> argparse.ArgumentParser:
+    from jenkins_env.evaluation.controllers import BUILTIN_DECODERS
+    from jenkins_env.evaluation.runner import DEFAULT_NUM_ENVS
+    from jenkins_env.evaluation.suite import SUITES
+
+    parser = argparse.ArgumentParser(
+        prog=prog,
+        description="Score a decoder in closed loop on a fixed, versioned evaluation suite.",
+    )
+    parser.add_argument(
+        "--decoder",
+        help=f"{' | '.join(BUILTIN_DECODERS)} | a checkpoint folder | a stable-baselines3 .zip "
+        "| module:attr (an object with reset() and step(spike_counts) -> velocity, or a class)",
+    )
+    parser.add_argument("--suite", default="reach-v0", help=f"one of {', '.join(SUITES)}")
+    parser.add_argument("--episodes", type=int, help="episodes per task (default: the suite's)")
+    parser.add_argument(
+        "--encoder",
+        help="replace the suite's encoder (transformer | analytic | a folder); the suite is renamed",
+    )
+    parser.add_argument(
+        "--num-envs", type=int, default=DEFAULT_NUM_ENVS, help="parallel env copies"
+    )
+    parser.add_argument("--save-episodes", metavar="FILE.nwb", help="write every episode as NWB")
+    parser.add_argument("--report", metavar="FILE.json", help="write the full report here")
+    parser.add_argument(
+        "--baseline", metavar="REPORT.json", help="list what got worse than this earlier report"
+    )
+    parser.add_argument(
+        "--tolerance", type=float, default=0.0, help="ignore changes smaller than this"
+    )
+    parser.add_argument(
+        "--leaderboard",
+        action="store_true",
+        help="score every shipped baseline and write the table and plots into --out",
+    )
+    parser.add_argument("--out", metavar="DIR", help="leaderboard output folder")
+    add_json_flag(parser)
+    return parser
+
+
+def _suite(args):
+    from jenkins_env.evaluation.suite import get_suite
+
+    suite = get_suite(args.suite)
+    if args.encoder:
+        suite = suite.with_env_kwargs(encoder=args.encoder)
+    return suite
+
+
+def _leaderboard(args) -> int:
+    from jenkins_env.evaluation.leaderboard import run_leaderboard
+
+    if not args.out:
+        return fail("--leaderboard needs --out DIR", args.json, code=2)
+    result = run_leaderboard(
+        args.out,
+        suite=_suite(args),
+        episodes=args.episodes,
+        num_envs=args.num_envs,
+        progress=not args.json and sys.stderr.isatty(),
+    )
+    emit(result, args.json)
+    return 0
+
+
+def main(argv: list[str], prog: str) -> int:
+    args = build_parser(prog).parse_args(argv)
+    try:
+        if args.leaderboard:
+            return _leaderboard(args)
+        if not args.decoder:
+            return fail("give --decoder (or --leaderboard --out DIR)", args.json, code=2)
+        from jenkins_env.evaluation.report import Report
+        from jenkins_env.evaluation.runner import evaluate
+
+        baseline = Report.load(args.baseline) if args.baseline else None
+        started = time.perf_counter()
+        report = evaluate(
+            args.decoder,
+            suite=_suite(args),
+            episodes=args.episodes,
+            save_episodes=args.save_episodes,
+            num_envs=args.num_envs,
+            progress=not args.json and sys.stderr.isatty(),
+        )
+        elapsed = time.perf_counter() - started
+    except (JenkinsError, KeyError, ValueError) as error:
+        message = error.args[0] if isinstance(error, KeyError) and error.args else str(error)
+        return fail(message, args.json)
+    result = {
+        "suite": report.suite_name,
+        "decoder": report.decoder,
+        **report.headline(),
+        "tasks": report.summary,
+        "failures": [e.describe_failure() for e in report.failures],
+        "elapsed_s": elapsed,
+    }
+    if args.report:
+        result["report"] = str(report.save(args.report))
+    if args.save_episodes:
+        result["episodes_nwb"] = args.save_episodes
+    code = 0
+    if baseline is not None:
+        try:
+            worse = report.compare(baseline, tolerance=args.tolerance)
+        except JenkinsError as error:
+            return fail(str(error), args.json)
+        result["worse_than_baseline"] = [str(change) for change in worse]
+        code = 1 if worse else 0
+        if worse and not args.json:
+            print("worse than the baseline:", *worse, sep="\n  ", file=sys.stderr)
+    emit(result, args.json)
+    return code
