@@ -18,7 +18,7 @@ from jenkins_env.errors import DataError
 @contextmanager
 def running(models_dir, ort_dir):
     srv = ConsoleServer(("127.0.0.1", 0), models_dir, ort_dir=ort_dir)
-    thread = threading.Thread(target=srv.serve_forever, daemon=True)
+    thread = threading.Thread(target=srv.serve_forever, args=(0.05,), daemon=True)
     thread.start()
     try:
         yield srv

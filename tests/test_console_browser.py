@@ -78,35 +78,44 @@ class ToyDecoder(torch.nn.Module):
         return window.mean(1) @ self.pref * 0.1
 
 
-def export_toy_models(folder: Path) -> ToyEncoder:
-    folder.mkdir(parents=True, exist_ok=True)
-    encoder = ToyEncoder(TOY_UNITS).eval()
-    u = TOY_UNITS
+def export_toy_decoder(folder: Path, n_units: int) -> None:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         torch.onnx.export(
-            encoder,
-            (torch.zeros(1, u), torch.zeros(1, 40, 2), torch.zeros(1, u)),
-            folder / "encoder.onnx",
-            input_names=["counts", "lookahead", "state"],
-            output_names=["logits", "next_state"],
-            dynamo=False,
-        )
-        torch.onnx.export(
-            ToyDecoder(encoder).eval(),
-            (torch.zeros(1, 50, u),),
+            ToyDecoder(ToyEncoder(n_units)).eval(),
+            (torch.zeros(1, 50, n_units),),
             folder / "decoder.onnx",
             input_names=["window"],
             output_names=["velocity"],
             dynamo=False,
         )
-    card = {"n_units": u, "lookahead_bins": 40, "bin_s": 0.02, "count_classes": 9}
-    (folder / "encoder.json").write_text(
-        json.dumps({**card, "state_shape": [1, u], "hand_to_robot": 1.0})
-    )
     (folder / "decoder.json").write_text(
-        json.dumps({"n_units": u, "window_bins": 50, "bin_s": 0.02})
+        json.dumps({"n_units": n_units, "window_bins": 50, "bin_s": 0.02})
     )
+
+
+def export_encoder_step(module, folder: Path, n_units: int, state_shape, **extra) -> None:
+    """`module(counts, lookahead, state)` as encoder.onnx / encoder.json at batch 1."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        torch.onnx.export(
+            module,
+            (torch.zeros(1, n_units), torch.zeros(1, 40, 2), torch.zeros(*state_shape)),
+            folder / "encoder.onnx",
+            input_names=["counts", "lookahead", "state"],
+            output_names=["logits", "next_state"],
+            dynamo=False,
+        )
+    card = {"n_units": n_units, "lookahead_bins": 40, "bin_s": 0.02, "count_classes": 9}
+    card.update(state_shape=list(state_shape), hand_to_robot=1.0, **extra)
+    (folder / "encoder.json").write_text(json.dumps(card))
+
+
+def export_toy_models(folder: Path) -> ToyEncoder:
+    folder.mkdir(parents=True, exist_ok=True)
+    encoder = ToyEncoder(TOY_UNITS).eval()
+    export_encoder_step(encoder, folder, TOY_UNITS, (1, TOY_UNITS))
+    export_toy_decoder(folder, TOY_UNITS)
     return encoder
 
 
@@ -119,7 +128,7 @@ def toy(tmp_path_factory):
 @contextmanager
 def serve(models_dir, ort_dir=ORT_DIST_DIR):
     srv = ConsoleServer(("127.0.0.1", 0), models_dir, ort_dir=ort_dir)
-    thread = threading.Thread(target=srv.serve_forever, daemon=True)
+    thread = threading.Thread(target=srv.serve_forever, args=(0.05,), daemon=True)
     thread.start()
     try:
         yield srv.url
@@ -201,7 +210,7 @@ def screenshot(driver, path):
         shutil.copyfile(path, SCREENSHOT_COPY)
 
 
-def test_toy_models_live_loop_joystick_and_recording(browser, toy, tmp_path):
+def test_toy_models_live_loop_joystick_and_recording(browser, toy, tmp_path, capsys):
     folder, _ = toy
     with serve(folder) as url:
         info = open_console(browser, url)
@@ -213,7 +222,7 @@ def test_toy_models_live_loop_joystick_and_recording(browser, toy, tmp_path):
         release_joystick(browser)
         browser.find_element("id", "record").click()
         screenshot(browser, tmp_path / "console_toy.png")
-        print(f"toy models: {rate:.1f} bins/s")
+        report(capsys, f"live loop, toy models: {rate:.1f} bins/s")
         assert 50 * 0.85 < rate < 50 * 1.15
         assert joystick[0] > 0.3 and abs(joystick[1]) < 0.05
         assert decoded[0] > 0 and decoded[0] > 3 * abs(decoded[1])
@@ -290,19 +299,26 @@ def test_malformed_or_missing_files_show_an_error(browser, toy, tmp_path):
 
 
 @pytest.fixture(scope="module")
-def untrained_transformer(tmp_path_factory, toy):
-    """A paper-sized transformer with random weights, exported by `jenkins export-onnx`'s code."""
+def untrained_transformer(tmp_path_factory):
+    """A paper-sized transformer (192 units) with random weights and its step graph.
+
+    `EncoderStep` exported with the fast TorchScript exporter at batch 1; the shipped export
+    (made by `jenkins export-onnx`) is compared separately below.
+    """
+    from jenkins_env.constants import N_UNITS_JENKINS
     from jenkins_env.encoders import TransformerEncoder
     from jenkins_env.encoders.model import SpikeTransformer, TransformerConfig
-    from jenkins_env.onnx_export import export_encoder
+    from jenkins_env.onnx_export import EncoderStep, state_size
 
     torch.manual_seed(0)
-    model = SpikeTransformer(TransformerConfig(n_units=TOY_UNITS)).eval()
+    model = SpikeTransformer(TransformerConfig(n_units=N_UNITS_JENKINS)).eval()
     model.set_velocity_stats([0.0, 0.0], [0.2, 0.2])
     folder = tmp_path_factory.mktemp("transformer_onnx")
-    export_encoder(model, folder, {"temperature": 1.0}, steps=2)
-    for name in ("decoder.onnx", "decoder.json"):
-        shutil.copyfile(toy[0] / name, folder / name)
+    shape = (1, state_size(model))
+    export_encoder_step(
+        EncoderStep(model), folder, N_UNITS_JENKINS, shape, context_bins=model.cfg.context
+    )
+    export_toy_decoder(folder, N_UNITS_JENKINS)
     return folder, TransformerEncoder(model, {"temperature": 1.0})
 
 
@@ -344,25 +360,34 @@ def compare_with_python_stream(browser, models_dir, encoder, n_steps, seed):
     return statistics.median(timing[20:])
 
 
-def test_exported_transformer_matches_python_streaming_encoder(browser, untrained_transformer):
+def report(capsys, line):
+    """Print past pytest's capture so CI logs show the figure."""
+    with capsys.disabled():
+        print(f"\n[console] {line}")
+
+
+def test_exported_transformer_matches_python_streaming_encoder(
+    browser, untrained_transformer, capsys
+):
     folder, encoder = untrained_transformer
     context = json.loads((folder / "encoder.json").read_text())["context_bins"]
     step_ms = compare_with_python_stream(browser, folder, encoder, n_steps=context + 16, seed=11)
-    print(f"in-browser encoder step, paper-sized untrained transformer: {step_ms:.2f} ms per bin")
-
-
-@pytest.mark.skipif(not (SHIPPED / "encoder.onnx").is_file(), reason="no shipped ONNX export yet")
-def test_shipped_export_matches_python_streaming_encoder(browser):
-    from jenkins_env.encoders import load_encoder
-
-    step_ms = compare_with_python_stream(browser, SHIPPED, load_encoder("transformer"), 80, seed=12)
-    print(
-        f"in-browser encoder step (wasm, 1 thread), shipped models: {step_ms:.2f} ms per 20 ms bin"
+    report(
+        capsys,
+        f"in-browser encoder step (wasm, 1 thread), untrained paper-sized transformer: {step_ms:.2f} ms per 20 ms bin",
     )
 
 
 @pytest.mark.skipif(not (SHIPPED / "encoder.onnx").is_file(), reason="no shipped ONNX export yet")
-def test_shipped_models_decode_the_joystick_direction(browser, tmp_path):
+def test_shipped_export_matches_python_streaming_encoder(browser, capsys):
+    from jenkins_env.encoders import load_encoder
+
+    step_ms = compare_with_python_stream(browser, SHIPPED, load_encoder("transformer"), 80, seed=12)
+    report(capsys, f"in-browser encoder step (wasm, 1 thread), shipped: {step_ms:.2f} ms per bin")
+
+
+@pytest.mark.skipif(not (SHIPPED / "encoder.onnx").is_file(), reason="no shipped ONNX export yet")
+def test_shipped_models_decode_the_joystick_direction(browser, tmp_path, capsys):
     with serve(SHIPPED) as url:
         open_console(browser, url, seed=5)
         results = {}
@@ -376,8 +401,9 @@ def test_shipped_models_decode_the_joystick_direction(browser, tmp_path):
             release_joystick(browser)
     for name, (rate, decoded, joystick) in results.items():
         cosine = decoded @ joystick / (np.linalg.norm(decoded) * np.linalg.norm(joystick) + 1e-12)
-        print(
-            f"shipped models, joystick {name}: {rate:.1f} bins/s, decoded {decoded}, cos {cosine:.2f}"
+        report(
+            capsys,
+            f"shipped, joystick {name}: {rate:.1f} bins/s, decoded {decoded}, cos {cosine:.2f}",
         )
         assert 50 * 0.85 < rate < 50 * 1.15
         assert cosine > 0.5, f"decoded velocity {decoded} does not follow the joystick {joystick}"
