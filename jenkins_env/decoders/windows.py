@@ -22,7 +22,7 @@ from jenkins_env.constants import DECODER_WINDOW_BINS
 WINDOW_RULE = "zero counts before each trial's first bin; every bin is predicted"
 """The window rule in words, as the model cards record it."""
 
-# Contributions are summed unit by unit (reading only rows of units that fired) when the
+# Contributions are summed over the units that fired only (reading just their rows) when the
 # weights are this large; smaller weights are applied as one dense product.
 _SPARSE_WEIGHT_BYTES = 256 * 1024
 
@@ -137,10 +137,9 @@ class StreamingWindowedLinear:
         """Add one bin's counts ``(U,)`` and return the output for this bin ``(D,)``."""
         contribution = self._contribution
         if self._sparse:
-            contribution[:] = 0
-            for unit in np.flatnonzero(counts):
-                n = counts[unit]
-                contribution += self._per_unit[unit] if n == 1 else n * self._per_unit[unit]
+            fired = np.flatnonzero(counts)
+            weights = self._per_unit[fired]  # reads only the rows of units that fired
+            np.dot(counts[fired].astype(weights.dtype), weights, out=contribution)
         else:
             np.dot(counts.astype(self._per_unit.dtype), self._per_unit, out=contribution)
         by_lag = contribution.reshape(self._window_bins, -1)

@@ -1,0 +1,61 @@
+"""Decoder benchmarks: streaming step latency of the shipped decoders, training cost.
+
+Latency is the median wall time of one ``step()`` (µs) on counts from the embedded
+session's test trials, resetting at each trial start. Training cost is one MLP epoch (the
+paper's batch 200) and one ridge / Kalman fit, in seconds per 1000 trials of that session.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import torch
+
+
+def _step_latency_us(decoder, counts, starts, n_steps: int) -> float:
+    times = []
+    trial_start = set(starts.tolist())
+    for t in range(n_steps):
+        if t in trial_start:
+            decoder.reset()
+        row = counts[t]
+        begin = time.perf_counter()
+        decoder.step(row)
+        times.append(time.perf_counter() - begin)
+    return float(np.median(times) * 1e6)
+
+
+def run(ctx) -> dict:
+    from jenkins_env.data import default_session_path, read_session, split_session
+    from jenkins_env.decoders import (
+        DECODERS,
+        MLPConfig,
+        fit_kalman,
+        fit_mlp,
+        fit_ridge,
+        load_decoder,
+    )
+
+    torch.set_num_threads(1)
+    parts = split_session(read_session(default_session_path(progress=False)))
+    test, train = parts["test"], parts["train"]
+    n_steps = 1000 if ctx.quick else 5000
+    result = {"n_units": test.n_units}
+    for name in DECODERS:
+        latency = _step_latency_us(load_decoder(name), test.counts, test.trial_starts, n_steps)
+        result[f"{name}_step_us"] = latency
+        result[f"{name}_steps_per_s_over_anchor"] = 1e6 / latency / ctx.anchor_steps_per_s
+    subset = train.select(np.arange(50 if ctx.quick else 200))
+    arrays = (subset.counts, subset.velocity, subset.trial_starts)
+    per_1000 = 1000 / subset.n_trials
+    begin = time.perf_counter()
+    fit_mlp(*arrays, MLPConfig(epochs=1))
+    result["mlp_epoch_s_per_1000_trials"] = (time.perf_counter() - begin) * per_1000
+    begin = time.perf_counter()
+    fit_ridge(*arrays)
+    result["ridge_fit_s_per_1000_trials"] = (time.perf_counter() - begin) * per_1000
+    begin = time.perf_counter()
+    fit_kalman(subset.counts, subset.position, subset.velocity, subset.trial_starts)
+    result["kalman_fit_s_per_1000_trials"] = (time.perf_counter() - begin) * per_1000
+    return result
