@@ -28,16 +28,18 @@
 
   <worldbody>
     <light name="top" pos="0.15 0 1.2" dir="0 0 -1" directional="true"/>
-    <geom name="floor" type="plane" size="0 0 0.05" pos="0 0 -0.75" material="groundplane"/>
+    <!-- Only the table top collides: the arms cannot reach the floor or the legs. -->
+    <geom name="floor" type="plane" size="0 0 0.05" pos="0 0 -0.75" material="groundplane"
+      contype="0" conaffinity="0"/>
     <geom name="table_top" type="box" size="0.35 0.55 0.02" pos="0.15 0 -0.02" material="table"/>
     <geom name="table_leg_front_left" type="box" size="0.02 0.02 0.355" pos="0.46 0.51 -0.395"
-      material="table"/>
+      material="table" contype="0" conaffinity="0"/>
     <geom name="table_leg_front_right" type="box" size="0.02 0.02 0.355" pos="0.46 -0.51 -0.395"
-      material="table"/>
+      material="table" contype="0" conaffinity="0"/>
     <geom name="table_leg_back_left" type="box" size="0.02 0.02 0.355" pos="-0.16 0.51 -0.395"
-      material="table"/>
+      material="table" contype="0" conaffinity="0"/>
     <geom name="table_leg_back_right" type="box" size="0.02 0.02 0.355" pos="-0.16 -0.51 -0.395"
-      material="table"/>
+      material="table" contype="0" conaffinity="0"/>
 
     <!-- Where the robot files are attached (the base of each arm on the table top). -->
     <site name="leader_mount" pos="0 0.25 0" group="4"/>
