@@ -1,0 +1,165 @@
+"""The closed-loop harness on a tiny suite: scores, determinism, failing decoders, NWB, CLI."""
+
+import json
+
+import numpy as np
+import pytest
+
+from jenkins_env.evaluation.controllers import DecoderFailure, resolve_decoder
+from jenkins_env.evaluation.report import Report
+from jenkins_env.evaluation.runner import evaluate
+from jenkins_env.evaluation.suite import Suite, Task
+
+
+@pytest.fixture(scope="module")
+def fitted(tiny_nwb, tmp_path_factory):
+    """An analytic encoder checkpoint and a ridge decoder fitted on the tiny session."""
+    from jenkins_env.checkpoint import save_checkpoint
+    from jenkins_env.data import read_session
+    from jenkins_env.decoders import fit_ridge
+    from jenkins_env.encoders import AnalyticEncoder
+
+    session = read_session(tiny_nwb)
+    encoder = AnalyticEncoder.fit(session.counts, session.velocity, session.trial_starts)
+    folder = save_checkpoint(tmp_path_factory.mktemp("encoder"), encoder.to_checkpoint())
+    return folder, fit_ridge(session.counts, session.velocity, session.trial_starts)
+
+
+@pytest.fixture(scope="module")
+def suite(fitted):
+    kwargs = {"encoder": str(fitted[0]), "max_episode_s": 1.6}
+    return Suite(
+        "test-v0",
+        "four short reaches and one short pursuit",
+        (
+            Task("center-out", "JenkinsReach-v0", "reach", seed=0, episodes=4, env_kwargs=kwargs),
+            Task("pursuit", "JenkinsTrack-v0", "track", seed=50, episodes=1, env_kwargs=kwargs),
+        ),
+    )
+
+
+@pytest.fixture(scope="module")
+def oracle_report(suite):
+    return evaluate("oracle", suite=suite, num_envs=2)
+
+
+def test_oracle_acquires_every_target(oracle_report):
+    reach = oracle_report.summary["center-out"]
+    assert reach["success_rate"] == 1.0 and reach["failed_episodes"] == 0
+    assert reach["decoded_velocity_r2"] == pytest.approx(1.0)
+    assert reach["path_efficiency"] > 0.9
+    # 8 cm to a 2 cm-radius target: log2(1 + 8/4) bits over a ~0.6 s acquisition
+    assert 1.5 < reach["itr_bits_per_s"] < 6.0
+    assert oracle_report.summary["pursuit"]["tracking_error_m"] < 0.01
+
+
+def test_random_does_much_worse_than_the_oracle(suite, oracle_report):
+    report = evaluate("random", suite=suite, num_envs=2)
+    assert report.summary["center-out"]["success_rate"] < 0.5
+    assert report.metric("itr_bits_per_s", "center-out") < oracle_report.metric(
+        "itr_bits_per_s", "center-out"
+    )
+    worse = {(c.task, c.metric) for c in report.compare(oracle_report)}
+    assert ("center-out", "success_rate") in worse
+
+
+def test_same_decoder_same_suite_same_report_serial_or_vectorised(suite, fitted, oracle_report):
+    ridge = fitted[1]
+    serial = evaluate(ridge, suite=suite, num_envs=1)
+    vectorised = evaluate(ridge, suite=suite, num_envs=4)
+    assert serial == vectorised
+    assert evaluate("oracle", suite=suite, num_envs=2) == oracle_report
+
+
+class Flaky:
+    """A streaming decoder that misbehaves in one way at step 5 (the sixth call) of every episode."""
+
+    def __init__(self, failure):
+        self.failure = failure
+        self.step_index = 0
+
+    def reset(self):
+        self.step_index = 0
+
+    def step(self, counts):
+        self.step_index += 1
+        if self.step_index == 6:
+            if self.failure == "raise":
+                raise RuntimeError("out of cheese")
+            return np.array([np.nan, 0.0]) if self.failure == "nan" else np.zeros(3)
+        return np.zeros(2)
+
+
+@pytest.mark.parametrize(
+    ("failure", "message"),
+    [
+        ("raise", "decoder raised RuntimeError: out of cheese"),
+        ("nan", "non-finite"),
+        ("shape", "shape (3,)"),
+    ],
+)
+def test_a_failing_decoder_fails_its_episodes_not_the_suite(suite, failure, message):
+    one_task = Suite("one", "reaches", suite.tasks[:1]).with_episodes(2)
+    report = evaluate(Flaky(failure), suite=one_task, num_envs=2)
+    assert [(e.index, e.error_step) for e in report.failures] == [(0, 5), (1, 5)]
+    assert all(message in e.describe_failure() for e in report.failures)
+    assert "center-out episode 0 (seed 0) step 5" in report.failures[0].describe_failure()
+    assert report.summary["center-out"]["success_rate"] == 0.0
+    assert report.summary["center-out"]["failed_episodes"] == 2
+
+
+def test_decoder_specs_resolve_or_say_what_is_valid():
+    class Zero:
+        def predict(self, observations, deterministic=True):
+            return np.zeros((len(observations), 2)), None
+
+    controller = resolve_decoder(Zero())
+    assert controller.act([0, 1], np.zeros((2, 5)), [{}, {}])[1].tolist() == [0.0, 0.0]
+    assert resolve_decoder("jenkins_env.policies:OraclePolicy").name.endswith("OraclePolicy")
+    with pytest.raises(KeyError, match="oracle"):
+        resolve_decoder("telepathy")
+    with pytest.raises(Exception, match="is not a decoder"):
+        resolve_decoder(object())
+
+    class Bad(Zero):
+        def predict(self, observations, deterministic=True):
+            return np.zeros((len(observations), 3)), None
+
+    errors = resolve_decoder(Bad()).act([0, 1], np.zeros((2, 5)), [{}, {}])
+    assert all(isinstance(e, DecoderFailure) for e in errors)
+
+
+def test_saved_episodes_read_back_through_the_data_reader(suite, tmp_path):
+    from pynwb import NWBHDF5IO
+
+    from jenkins_env.data import read_session
+
+    path = tmp_path / "episodes.nwb"
+    report = evaluate("oracle", suite=suite, num_envs=2, save_episodes=path)
+    session = read_session(path, valid_only=False)
+    steps = [e.steps for e in report.episodes]
+    assert session.n_trials == len(steps)
+    np.testing.assert_array_equal(np.diff(session.trial_starts), steps)
+    assert session.n_units == 24 and session.counts.sum() > 0
+    with NWBHDF5IO(str(path), "r") as io:
+        loop = io.read().processing["closed_loop"]
+        intended = loop["intended_velocity"].data[:]
+        decoded = loop["decoded_velocity"].data[:]
+    np.testing.assert_allclose(decoded, intended, atol=1e-6)  # the oracle decodes perfectly
+    assert len(decoded) == sum(steps)
+
+
+def test_cli_scores_saves_and_compares_with_a_baseline(suite, fitted, tmp_path, capsys):
+    from jenkins_env.evaluation.cli import main
+
+    baseline = tmp_path / "oracle.json"
+    args = ["--suite", "reach-v0", "--episodes", "1", "--encoder", str(fitted[0]), "--json"]
+    assert main(["--decoder", "oracle", *args, "--report", str(baseline)], "jenkins eval env") == 0
+    first = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert first["success_rate"] == 1.0 and Report.load(baseline).decoder == "oracle"
+    code = main(["--decoder", "random", *args, "--baseline", str(baseline)], "jenkins eval env")
+    result = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert code == 1
+    assert any(line.startswith("center-out success_rate") for line in result["worse_than_baseline"])
+    assert main(["--decoder", "telepathy", *args], "jenkins eval env") == 1
+    assert "valid decoders" in json.loads(capsys.readouterr().out.strip().splitlines()[-1])["error"]
