@@ -25,7 +25,7 @@ import numpy as np
 
 from jenkins_env.arm import validate_joint_vector
 from jenkins_env.constants import JOINT_NAMES
-from jenkins_env.sim import check_arm_name, compile_model, compose_arm, site_id
+from jenkins_env.sim import check_arm_name, load_model, site_id
 
 
 @dataclass(frozen=True)
@@ -41,7 +41,7 @@ class _ArmModel:
 
 @functools.cache
 def _arm_model(arm_name: str) -> _ArmModel:
-    model = compile_model(compose_arm(check_arm_name(arm_name)))
+    model = load_model(check_arm_name(arm_name))
     prefix = f"{arm_name}/"
     joints = [model.joint(prefix + name) for name in JOINT_NAMES]
     qpos_adr = np.array([j.qposadr[0] for j in joints])

@@ -14,6 +14,8 @@ One control tick (:data:`~jenkins_env.constants.BIN_S`) is
 
 from __future__ import annotations
 
+import copy
+import functools
 import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering; must precede the mujoco import
@@ -68,7 +70,7 @@ def compose_scene() -> mjcf.RootElement:
         home_qpos.append(qpos)
         home_ctrl.append(ctrl)
     for body in world.find_all("body"):
-        if body.mocap == "true" or body.mocap is True:
+        if body.mocap == "true":
             home_mpos.append(np.asarray(body.pos, dtype=float))
     world.keyframe.add(
         "key",
@@ -102,6 +104,22 @@ def compile_model(root: mjcf.RootElement) -> mujoco.MjModel:
     model = mujoco.MjModel.from_xml_string(root.to_xml_string(), root.get_assets())
     check_timing(model.opt.timestep)
     return model
+
+
+@functools.cache
+def _compiled(what: str) -> mujoco.MjModel:
+    return compile_model(compose_scene() if what == "scene" else compose_arm(what))
+
+
+def load_model(what: str = "scene") -> mujoco.MjModel:
+    """A fresh copy of the compiled ``"scene"`` or of one arm alone (``"leader"``, ``"follower"``).
+
+    Composing and compiling happen once per process; each caller gets its own copy, so changing
+    one model (e.g. randomising masses) leaves the others alone.
+    """
+    if what != "scene":
+        check_arm_name(what)
+    return copy.deepcopy(_compiled(what))
 
 
 def site_names(model: mujoco.MjModel, arm_name: str) -> list[str]:
@@ -170,7 +188,7 @@ class MujocoArm(Arm):
     @classmethod
     def standalone(cls, name: str) -> MujocoArm:
         """One arm alone in its own physics (at its scene mount); ``tick()`` steps it."""
-        physics = _Physics(compile_model(compose_arm(name)))
+        physics = _Physics(load_model(name))
         physics.reset()
         arm = cls(physics, name)
         return arm
@@ -251,7 +269,7 @@ class KochScene:
     """
 
     def __init__(self) -> None:
-        self._physics = _Physics(compile_model(compose_scene()))
+        self._physics = _Physics(load_model("scene"))
         self._physics.reset()
         self.leader = MujocoArm(self._physics, "leader")
         self.follower = MujocoArm(self._physics, "follower")

@@ -134,3 +134,9 @@ def test_render_returns_rgb_from_a_named_camera(scene):
 def test_unknown_arm_lists_valid_names():
     with pytest.raises(KeyError, match="valid arms: follower, leader"):
         MujocoArm.standalone("elbow")
+
+
+def test_each_scene_gets_its_own_model_copy():
+    first, second = KochScene(), KochScene()
+    first.model.body_mass[first.model.body("follower/hand").id] = 1.0
+    assert second.model.body_mass[second.model.body("follower/hand").id] == pytest.approx(0.03)
