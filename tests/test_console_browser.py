@@ -282,9 +282,14 @@ def test_malformed_or_missing_files_show_an_error(browser, toy, tmp_path):
     incomplete = tmp_path / "incomplete"
     shutil.copytree(folder, incomplete)
     (incomplete / "decoder.onnx").unlink()
+    mismatched = tmp_path / "mismatched"
+    shutil.copytree(folder, mismatched)
+    card = json.loads((mismatched / "encoder.json").read_text())
+    (mismatched / "encoder.json").write_text(json.dumps({**card, "state_shape": [1, 3]}))
     cases = (
         (broken, ORT_DIST_DIR, "encoder.onnx is not a usable ONNX model"),
         (incomplete, ORT_DIST_DIR, "lacks decoder.onnx"),
+        (mismatched, ORT_DIST_DIR, "a step failed"),
         (folder, tmp_path / "no-node-modules", "npm ci --prefix"),
     )
     for models_dir, ort_dir, words in cases:

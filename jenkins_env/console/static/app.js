@@ -15,7 +15,7 @@ import { Recorder } from "./recorder.js";
 const DECAY = 0.95; // the paper's filter (jenkins_env.constants.DEFAULT_DECAY)
 const CURSOR_EXTENT_M = 0.25; // steady state at 0.6 m/s: 0.6 * 0.02 / (1 - 0.95) = 0.24 m
 const HISTORY_BINS = 500;
-const MAX_CATCH_UP_BINS = 5; // behind by more (e.g. a hidden tab): skip ahead instead of bursting
+const MAX_CATCH_UP_BINS = 25; // behind by more (a hidden tab, a stall): skip, do not burst
 
 const $ = (id) => document.getElementById(id);
 const params = new URLSearchParams(location.search);
@@ -60,7 +60,7 @@ let intended = [0, 0];
 let binMs = 20;
 
 const clock = { running: false, t0: 0, bins: 0, timer: null, inFlight: null, skipped: 0 };
-const stats = { bins: 0, totalBins: 0, encodeMs: [], wall: [] };
+const stats = { bins: 0, totalBins: 0, encodeMs: [], tickMs: [], wall: [] };
 const history = [];
 
 function pushLimited(array, value, limit) {
@@ -106,6 +106,7 @@ async function tick() {
   rateTrace.push([popRate]);
   velTrace.push([v[0], v[1], decoded[0], decoded[1]]);
   draw(v, decoded);
+  pushLimited(stats.tickMs, performance.now() - start, 250);
 }
 
 function draw(v, decoded) {
@@ -273,6 +274,7 @@ window.jenkins = {
     running: clock.running,
     skipped: clock.skipped,
     encode_ms: stats.encodeMs.slice(),
+    tick_ms: stats.tickMs.slice(),
     recorded: recorder.length,
   }),
   history: (n) => history.slice(-n),
@@ -307,7 +309,7 @@ async function start() {
 
   joystick = new Joystick($("joystick"), $("knob"));
   raster = new Raster($("raster"), encCard.n_units);
-  rateTrace = new Trace($("rate-trace"), [{ color: "#111827" }], [0, 60]);
+  rateTrace = new Trace($("rate-trace"), [{ color: "#111827" }], [0, null]);
   velTrace = velocityTrace($("velocity-trace"), maxSpeed);
   cursorView = new CursorView($("cursor"), CURSOR_EXTENT_M);
   wireControls();

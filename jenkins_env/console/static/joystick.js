@@ -10,7 +10,6 @@ export class Joystick {
     this.onChange = onChange;
     this.pointer = [0, 0];
     this.dragging = null;
-    this.gamepadActive = false;
     base.addEventListener("pointerdown", (e) => this.#start(e));
     base.addEventListener("pointermove", (e) => this.#move(e));
     for (const type of ["pointerup", "pointercancel", "lostpointercapture"]) {
@@ -62,7 +61,6 @@ export class Joystick {
       const x = pad.axes[0];
       const y = -pad.axes[1];
       const norm = Math.hypot(x, y);
-      this.gamepadActive = true;
       if (norm > GAMEPAD_DEADZONE) {
         const v = norm > 1 ? [x / norm, y / norm] : [x, y];
         this.#draw(v);

@@ -34,7 +34,8 @@ export class Raster {
   }
 }
 
-// Rolling line plot of a few series over the last `length` bins; `range` = [min, max].
+// Rolling line plot of a few series over the last `length` bins; `range` = [min, max], or
+// [min, null] to scale the top to the data.
 export class Trace {
   constructor(canvas, series, range, length = 250) {
     this.canvas = canvas;
@@ -59,7 +60,8 @@ export class Trace {
 
   draw() {
     const { ctx, canvas, range } = this;
-    const [lo, hi] = range;
+    const lo = range[0];
+    const hi = range[1] ?? Math.max(lo + 1, 1.2 * Math.max(...this.data.flat()));
     const y = (v) => canvas.height - ((Math.min(hi, Math.max(lo, v)) - lo) / (hi - lo)) * canvas.height;
     ctx.clearRect(0, 0, canvas.width, canvas.height);
     if (lo < 0 && hi > 0) {
@@ -83,6 +85,11 @@ export class Trace {
       ctx.stroke();
     });
     ctx.setLineDash([]);
+    if (range[1] === null) {
+      ctx.fillStyle = "#667085";
+      ctx.font = "11px system-ui";
+      ctx.fillText(hi.toFixed(0), 4, 12);
+    }
   }
 }
 
@@ -110,10 +117,12 @@ export class CursorView {
     this.trail = [];
   }
 
+  // Canvas pixels of a plane point (m), pinned to the border when it is outside the view.
   #px([x, y]) {
     const { width, height } = this.canvas;
     const s = width / (2 * this.extent);
-    return [width / 2 + x * s, height / 2 - y * s];
+    const pin = (v) => Math.max(-this.extent, Math.min(this.extent, v));
+    return [width / 2 + pin(x) * s, height / 2 - pin(y) * s];
   }
 
   draw(decoded, intended) {
