@@ -35,22 +35,27 @@ def benchmark_names() -> list[str]:
     )
 
 
-def measure_anchor(quick: bool) -> dict[str, float]:
-    """Gymnasium ``Reacher-v5`` env steps per second with random actions, this process."""
+def measure_anchor(quick: bool, blocks: int = 5) -> dict[str, float]:
+    """Gymnasium ``Reacher-v5`` env steps per second with random actions, this process.
+
+    The fastest of ``blocks`` equal blocks counts, so a busy machine disturbs it less.
+    """
     import gymnasium as gym
 
     env = gym.make("Reacher-v5")
     env.reset(seed=0)
     env.action_space.seed(0)
-    steps = 2_000 if quick else 20_000
-    start = time.perf_counter()
-    for _ in range(steps):
-        _, _, terminated, truncated, _ = env.step(env.action_space.sample())
-        if terminated or truncated:
-            env.reset()
-    elapsed = time.perf_counter() - start
+    steps = 400 if quick else 4_000
+    fastest = float("inf")
+    for _ in range(blocks):
+        start = time.perf_counter()
+        for _ in range(steps):
+            _, _, terminated, truncated, _ = env.step(env.action_space.sample())
+            if terminated or truncated:
+                env.reset()
+        fastest = min(fastest, time.perf_counter() - start)
     env.close()
-    return {"reacher_v5_steps_per_s": steps / elapsed, "steps": steps}
+    return {"reacher_v5_steps_per_s": steps / fastest, "steps_per_block": steps, "blocks": blocks}
 
 
 def main(argv: list[str] | None = None, prog: str = "python -m bench") -> int:

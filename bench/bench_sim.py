@@ -16,23 +16,37 @@ TRACK_SPEED_M_S = 0.3
 """End-effector speed of the tracking benchmark (m/s in the reach plane)."""
 
 
+def _fastest_block_s(run_block, blocks: int = 5) -> float:
+    """Seconds of the fastest of ``blocks`` calls (a busy machine disturbs it less)."""
+    fastest = float("inf")
+    for _ in range(blocks):
+        start = time.perf_counter()
+        run_block()
+        fastest = min(fastest, time.perf_counter() - start)
+    return fastest
+
+
 def _tick_cost(quick: bool) -> dict[str, float]:
     """Per-tick cost of the physics alone and of a control cycle with targets sent."""
     rng = np.random.default_rng(0)
-    ticks = 200 if quick else 2_000
+    ticks = 100 if quick else 1_000
     with KochScene() as scene:
         arms = (scene.leader, scene.follower)
         goals = [rng.uniform(arm.lower_limits, arm.upper_limits, (ticks, 6)) for arm in arms]
-        start = time.perf_counter()
-        mujoco.mj_step(scene.model, scene.data, nstep=ticks * PHYSICS_SUBSTEPS)
-        raw = (time.perf_counter() - start) / ticks
-        scene.reset()
-        start = time.perf_counter()
-        for tick in range(ticks):
-            for arm, goal in zip(arms, goals, strict=True):
-                arm.send_targets(goal[tick])
-            scene.tick()
-        cycle = (time.perf_counter() - start) / ticks
+
+        def physics_only():
+            scene.reset()
+            mujoco.mj_step(scene.model, scene.data, nstep=ticks * PHYSICS_SUBSTEPS)
+
+        def control_cycles():
+            scene.reset()
+            for tick in range(ticks):
+                for arm, goal in zip(arms, goals, strict=True):
+                    arm.send_targets(goal[tick])
+                scene.tick()
+
+        raw = _fastest_block_s(physics_only) / ticks
+        cycle = _fastest_block_s(control_cycles) / ticks
     return {"mj_step_per_tick_us": raw * 1e6, "control_cycle_us": cycle * 1e6}
 
 
