@@ -179,6 +179,11 @@ def main(argv: list[str], prog: str) -> int:
         )
 
     status = server.status()
+    if args.host not in ("127.0.0.1", "localhost", "::1"):
+        print(
+            f"warning: listening on {args.host}: other machines can load the console",
+            file=sys.stderr,
+        )
     if not status["ort_installed"]:
         print(
             f"warning: onnxruntime-web is not installed; run `{install_command()}`", file=sys.stderr
