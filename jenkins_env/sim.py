@@ -5,7 +5,8 @@
 each robot file at its mount site with ``dm_control.mjcf`` under the prefix ``leader/`` or
 ``follower/``. :func:`compose_arm` puts one robot at the same mount in an otherwise empty
 world, so world coordinates agree between the scene, a standalone arm and
-:mod:`jenkins_env.kinematics`.
+:mod:`jenkins_env.kinematics`. :func:`load_model` composes and compiles each once per process
+and hands out copies.
 
 One control tick (:data:`~jenkins_env.constants.BIN_S`) is
 :data:`~jenkins_env.constants.PHYSICS_SUBSTEPS` MuJoCo steps of
@@ -162,9 +163,9 @@ class MujocoArm(Arm):
     """A Koch v1.1 arm in MuJoCo, possibly sharing its physics with the other arm.
 
     Joint targets go to the position actuators (named like the joints). In a
-    :class:`KochScene` the arms share one physics: ``tick()`` on an arm advances it unless the
-    other arm already advanced it this control cycle, so ticking both arms (or the scene once)
-    moves the world by one 20 ms tick.
+    :class:`KochScene` the arms share one physics: ``tick()`` on an arm advances it by one 20 ms
+    tick unless it already advanced since this arm's last tick (the other arm or the scene
+    ticked it), so ticking both arms once per control cycle moves the world once.
     """
 
     def __init__(self, physics: _Physics, name: str) -> None:
@@ -190,8 +191,7 @@ class MujocoArm(Arm):
         """One arm alone in its own physics (at its scene mount); ``tick()`` steps it."""
         physics = _Physics(load_model(name))
         physics.reset()
-        arm = cls(physics, name)
-        return arm
+        return cls(physics, name)
 
     @property
     def model(self) -> mujoco.MjModel:
