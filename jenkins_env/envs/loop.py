@@ -15,7 +15,7 @@ from jenkins_env.constants import BIN_S
 from jenkins_env.envs.config import EnvConfig
 from jenkins_env.envs.intention import Intention, IntentionStep
 from jenkins_env.envs.reward import REWARD_TERMS, reward_terms, total_reward
-from jenkins_env.envs.task import TaskStatus, make_task
+from jenkins_env.envs.task import TaskStatus, make_task, path_trial
 from jenkins_env.filters import DecayIntegrator
 
 
@@ -53,15 +53,33 @@ class ClosedLoop:
         self.plant = plant if plant is not None else make_plant(config)
         self.cursor_limit_m = self.plant.cursor_limit_m
         self.trial = None
+        self.max_steps = config.max_episode_steps
         self.n = 0
         self._intent: IntentionStep | None = None
         self._states = None
         self._action = np.zeros(2)
 
-    def reset(self, rng: np.random.Generator) -> tuple[np.ndarray, dict]:
-        """A new trial from ``rng``; the look-ahead (40, 2) of the first bin and the info."""
+    def reset(
+        self, rng: np.random.Generator, options: dict | None = None
+    ) -> tuple[np.ndarray, dict]:
+        """A new trial from ``rng``; the look-ahead (40, 2) of the first bin and the info.
+
+        ``options``: ``{"path": callable, "duration_s": float}`` follows the given hand-space
+        path (times s -> points m) for this episode instead of the task's trial, and
+        truncates it after ``duration_s`` (default ``max_episode_s``).
+        """
         c = self.config
-        self.trial = self.task.new_trial(rng)
+        options = dict(options or {})
+        unknown = set(options) - {"path", "duration_s"}
+        if unknown:
+            raise ValueError(f"unknown reset options {sorted(unknown)}; valid: duration_s, path")
+        self.max_steps = c.max_episode_steps
+        if "duration_s" in options:
+            self.max_steps = max(1, int(round(float(options["duration_s"]) / BIN_S)))
+        if "path" in options:
+            self.trial = path_trial(c, options["path"])
+        else:
+            self.trial = self.task.new_trial(rng)
         self.intention.reset(self.trial.reference(c.reaction_time_s, c.movement_s))
         self.n = 0
         self._action = np.zeros(2)
@@ -90,7 +108,7 @@ class ClosedLoop:
         )
         reward = total_reward(terms)
         terminated = bool(status.success and self.task.terminates_on_success)
-        truncated = bool(not terminated and self.n >= self.config.max_episode_steps)
+        truncated = bool(not terminated and self.n >= self.max_steps)
         info = self._advance(cursor, status, leader_before, terms)
         return self._intent.lookahead.copy(), reward, terminated, truncated, info
 

@@ -116,6 +116,11 @@ class JenkinsReachEnv(gym.Env):
     (uniform in ``delay_s``) are drawn from ``env.np_random``, the only source of randomness:
     the encoder samples spikes with it too, so the same seed gives the same episode.
 
+    ``reset(options={"path": path, "duration_s": s})`` replaces one episode's trial by
+    following ``path`` (a callable: times (n,) s -> hand positions (n, 2) m, starting at the
+    centre; see ``jenkins_env.envs.task.WaypointPath`` and ``SampledPath``), judged like
+    ``JenkinsTrack-v0``, truncated after ``duration_s``. ``jenkins demo`` uses it.
+
     ## Episode End
     ### Termination
     When the follower has stayed within ``target_window_m`` of the target for ``hold_s``
@@ -178,7 +183,7 @@ class JenkinsReachEnv(gym.Env):
             seed = self.config.seed
         self._seed_pending = False
         super().reset(seed=seed)
-        lookahead, info = self.loop.reset(self.np_random)
+        lookahead, info = self.loop.reset(self.np_random, options)
         self.encoder.reset(1)
         counts = self.encoder.step(lookahead[None], [self.np_random])
         return self._window.reset(counts)[0], info

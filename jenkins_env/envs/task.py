@@ -125,11 +125,86 @@ class CirclePath:
         return np.stack([radius * np.cos(angle), radius * np.sin(angle)], axis=-1)
 
 
+@dataclass(frozen=True)
+class WaypointPath:
+    """Minimum-jerk moves from ``points[i]`` to ``points[i + 1]`` during ``[times[i], times[i + 1]]``.
+
+    A repeated point is a hold; before the first time and after the last the path rests.
+    """
+
+    times: np.ndarray
+    points: np.ndarray
+
+    def __post_init__(self):
+        times, points = np.asarray(self.times, dtype=float), np.asarray(self.points, dtype=float)
+        if times.ndim != 1 or len(times) < 2 or points.shape != (len(times), 2):
+            raise ValueError(
+                f"a waypoint path needs n >= 2 times and (n, 2) points (m); got {times.shape} "
+                f"and {points.shape}"
+            )
+        if not np.all(np.diff(times) > 0):
+            raise ValueError("waypoint times must increase strictly")
+        object.__setattr__(self, "times", times)
+        object.__setattr__(self, "points", points)
+
+    @property
+    def duration_s(self) -> float:
+        return float(self.times[-1])
+
+    def __call__(self, times: np.ndarray) -> np.ndarray:
+        times = np.asarray(times, dtype=float)
+        i = np.clip(np.searchsorted(self.times, times, side="right") - 1, 0, len(self.times) - 2)
+        s = minimum_jerk((times - self.times[i]) / (self.times[i + 1] - self.times[i]))
+        return self.points[i] + s[:, None] * (self.points[i + 1] - self.points[i])
+
+
+def center_out_sequence(targets: np.ndarray, move_s: float, hold_s: float) -> WaypointPath:
+    """Out to each target and back, minimum jerk, holding ``hold_s`` at every stop (hand m)."""
+    points, times, t = [CENTER], [0.0], 0.0
+    for target in np.asarray(targets, dtype=float):
+        for stop in (target, CENTER):
+            times += [t + hold_s, t + hold_s + move_s]
+            points += [points[-1], stop]
+            t += hold_s + move_s
+    times.append(t + hold_s)
+    points.append(CENTER)
+    return WaypointPath(np.array(times), np.array(points))
+
+
+@dataclass(frozen=True)
+class SampledPath:
+    """A sampled path (times s, points m), linearly interpolated, entered from the centre.
+
+    The first ``lead_in_s`` is a minimum-jerk move from the centre to the first sample; the
+    samples follow, shifted by ``lead_in_s``; after the last the path rests.
+    """
+
+    times: np.ndarray
+    points: np.ndarray
+    lead_in_s: float = 1.0
+
+    @property
+    def duration_s(self) -> float:
+        return float(self.lead_in_s + self.times[-1] - self.times[0])
+
+    def __call__(self, times: np.ndarray) -> np.ndarray:
+        t = np.asarray(times, dtype=float) - self.lead_in_s + self.times[0]
+        out = np.stack([np.interp(t, self.times, self.points[:, k]) for k in range(2)], axis=-1)
+        if self.lead_in_s > 0:
+            entering = t < self.times[0]
+            ramp = minimum_jerk(np.asarray(times, dtype=float)[entering] / self.lead_in_s)
+            out[entering] = ramp[:, None] * self.points[0]
+        return out
+
+
 @dataclass
 class TrackTrial:
-    """Follow a moving target; success is being on target for a fraction of the time after the ramp."""
+    """Follow a moving target; success is being on target for a fraction of the time after the ramp.
 
-    path: CirclePath
+    ``path`` is any :data:`Path2D` (the tracking task's circle, or one given to ``reset``).
+    """
+
+    path: Path2D
     window_m: float
     ramp_s: float
     success_fraction: float
@@ -194,6 +269,19 @@ class TrackTask:
             success_fraction=c.track_success_fraction,
             min_steps=max(1, int(round(c.hold_s / BIN_S))),
         )
+
+
+def path_trial(config: EnvConfig, path: Path2D) -> TrackTrial:
+    """A trial that follows ``path`` from t = 0, judged like the tracking task (no ramp)."""
+    if not callable(path):
+        raise ValueError("reset option 'path' must be callable: times (n,) s -> points (n, 2) m")
+    return TrackTrial(
+        path=path,
+        window_m=config.target_window_m,
+        ramp_s=0.0,
+        success_fraction=config.track_success_fraction,
+        min_steps=max(1, int(round(config.hold_s / BIN_S))),
+    )
 
 
 def make_task(config: EnvConfig) -> CenterOutTask | TrackTask:

@@ -62,7 +62,7 @@ class JenkinsVectorEnv(VectorEnv):
         self._rngs = [seeding.np_random(s)[0] for s in seeds]
         lookaheads, infos = [], {}
         for i, (loop, rng) in enumerate(zip(self.loops, self._rngs, strict=True)):
-            lookahead, info = loop.reset(rng)
+            lookahead, info = loop.reset(rng, options)
             lookaheads.append(lookahead)
             infos = self._add_info(infos, info, i)
         self.encoder.reset(self.num_envs)
