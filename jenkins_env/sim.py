@@ -164,8 +164,8 @@ class MujocoArm(Arm):
 
     Joint targets go to the position actuators (named like the joints). In a
     :class:`KochScene` the arms share one physics: ``tick()`` on an arm advances it by one 20 ms
-    tick unless it already advanced since this arm's last tick (the other arm or the scene
-    ticked it), so ticking both arms once per control cycle moves the world once.
+    tick unless the other arm advanced it since this arm's last tick, so ticking both arms once
+    per control cycle moves the world once; ``KochScene.tick()`` counts as a tick of both.
     """
 
     def __init__(self, physics: _Physics, name: str) -> None:
