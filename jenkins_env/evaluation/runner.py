@@ -44,7 +44,7 @@ def slot_info(infos: dict, i: int) -> dict:
 
 
 @dataclass
-class _Recording:
+class Recording:
     """One running episode: the per-step record the metrics and the NWB export need."""
 
     task: Task
@@ -68,7 +68,7 @@ class _Recording:
         return None
 
 
-def _score_reach(rec: _Recording, config) -> dict[str, float]:
+def _score_reach(rec: Recording, config) -> dict[str, float]:
     follower = rec.array("follower_ee")
     go = rec.first_step(MOVING_PHASES)
     go = len(follower) - 1 if go is None else go
@@ -82,7 +82,7 @@ def _score_reach(rec: _Recording, config) -> dict[str, float]:
     return {**reach.to_dict(), "bits": reach.bits}
 
 
-def _score_track(rec: _Recording, config) -> dict[str, float]:
+def _score_track(rec: Recording, config) -> dict[str, float]:
     start = rec.first_step(("track",))
     start = len(rec.infos) - 1 if start is None else start
     track = metrics.track_metrics(
@@ -91,7 +91,7 @@ def _score_track(rec: _Recording, config) -> dict[str, float]:
     return {**track.to_dict(), "success": bool(rec.infos[-1]["is_success"])}
 
 
-def _episode(rec: _Recording, config) -> Episode:
+def score_episode(rec: Recording, config) -> Episode:
     steps = len(rec.decoded)
     if rec.error is not None:
         return Episode(rec.task.name, rec.index, rec.seed, steps, {}, rec.error, rec.error_step)
@@ -101,7 +101,7 @@ def _episode(rec: _Recording, config) -> Episode:
     return Episode(rec.task.name, rec.index, rec.seed, steps, values)
 
 
-def _summary(task: Task, episodes: list[Episode], recordings: list[_Recording]) -> dict:
+def _summary(task: Task, episodes: list[Episode], recordings: list[Recording]) -> dict:
     clean = [e for e in episodes if not e.failed]
     if task.kind == "reach":
         fields = metrics.ReachMetrics.__dataclass_fields__
@@ -125,7 +125,7 @@ def _summary(task: Task, episodes: list[Episode], recordings: list[_Recording]) 
     return dict(sorted(summary.items()))
 
 
-def _trace(rec: _Recording, config, episode: Episode) -> EpisodeTrace:
+def to_trace(rec: Recording, config, episode: Episode) -> EpisodeTrace:
     steps = len(rec.decoded)
     go = rec.first_step(MOVING_PHASES + ("track",)) or 0
     shown = rec.first_step(("delay",) + MOVING_PHASES + ("ramp", "track")) or 0
@@ -157,11 +157,14 @@ def _trace(rec: _Recording, config, episode: Episode) -> EpisodeTrace:
     )
 
 
-def _run_wave(envs, controller: Controller, recordings: list[_Recording]) -> None:
-    """Run one wave: ``recordings`` fill the first slots; any other slot runs unrecorded."""
+def run_wave(envs, controller: Controller, recordings: list[Recording], options=None) -> None:
+    """Run one wave: ``recordings`` fill the first slots; any other slot runs unrecorded.
+
+    ``options`` go to ``envs.reset`` (e.g. ``{"path": ..., "duration_s": ...}``).
+    """
     n = envs.num_envs
     seeds = [r.seed for r in recordings] + [recordings[0].seed] * (n - len(recordings))
-    observations, infos = envs.reset(seed=seeds)
+    observations, infos = envs.reset(seed=seeds, options=options)
     for slot, rec in enumerate(recordings):
         try:
             controller.start(slot, rec.seed)
@@ -250,19 +253,19 @@ def evaluate(
                             decoder, n_units=n_units, action_limit=config.action_limit
                         )
                     )
-                recordings = [_Recording(task, k, s) for k, s in enumerate(task.seeds())]
+                recordings = [Recording(task, k, s) for k, s in enumerate(task.seeds())]
                 for first in range(0, len(recordings), envs.num_envs):
                     wave = recordings[first : first + envs.num_envs]
-                    _run_wave(envs, controller, wave)
+                    run_wave(envs, controller, wave)
                     bar.update(len(wave))
             finally:
                 envs.close()
-            task_episodes = [_episode(r, config) for r in recordings]
+            task_episodes = [score_episode(r, config) for r in recordings]
             summaries[task.name] = _summary(task, task_episodes, recordings)
             all_episodes += task_episodes
             if save_episodes is not None:
                 traces += [
-                    _trace(r, config, e)
+                    to_trace(r, config, e)
                     for r, e in zip(recordings, task_episodes, strict=True)
                     if r.decoded
                 ]

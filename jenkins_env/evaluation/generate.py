@@ -1,0 +1,130 @@
+"""``jenkins generate``: synthetic spiking for a trajectory, written as an NWB session.
+
+Each trajectory (``center-out``: out to every target and back; ``circle``; ``all``: both; or
+a CSV of ``t, x, y`` rows in s and hand-space metres, as ``jenkins demo`` takes) is replayed
+by the leader arm with the open-loop intention; the encoder turns its planned velocity into
+spikes; a decoder (default: the oracle, so the follower replays the leader exactly) drives the
+follower. Each trajectory becomes one trial of the file, in the DANDI 000070 layout of
+:mod:`jenkins_env.evaluation.nwb_export`, readable by :func:`jenkins_env.data.read_session`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from jenkins_env.cli_output import add_json_flag, emit, fail
+from jenkins_env.constants import BIN_S
+from jenkins_env.errors import JenkinsError
+
+
+def build_parser(prog: str) -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
+    parser.add_argument(
+        "--encoder", default="transformer", help="transformer, analytic or a checkpoint folder"
+    )
+    parser.add_argument(
+        "--trajectory",
+        default="center-out",
+        help="center-out, circle, all, or a CSV file of t,x,y rows (s, hand m)",
+    )
+    parser.add_argument("--out", required=True, metavar="FILE.nwb", help="NWB file to write")
+    parser.add_argument("--seconds", type=float, help="cap on each trajectory's duration (s)")
+    parser.add_argument(
+        "--decoder", default="oracle", help="what drives the follower (see `jenkins eval env`)"
+    )
+    parser.add_argument("--seed", type=int, default=0, help="seed of the spike sampling")
+    add_json_flag(parser)
+    return parser
+
+
+def generate(
+    out,
+    *,
+    encoder: str = "transformer",
+    trajectory: str = "center-out",
+    seconds: float | None = None,
+    decoder="oracle",
+    seed: int = 0,
+) -> dict:
+    """Write the session for ``trajectory`` to ``out``; return a summary of what was written."""
+    from jenkins_env.demo import trajectories
+    from jenkins_env.evaluation.controllers import resolve_decoder
+    from jenkins_env.evaluation.nwb_export import write_episodes
+    from jenkins_env.evaluation.runner import (
+        Recording,
+        make_envs,
+        run_wave,
+        score_episode,
+        to_trace,
+    )
+    from jenkins_env.evaluation.suite import Task
+    from jenkins_env.metrics import r2_score
+
+    if seconds is not None and not seconds > 0:
+        raise ValueError(f"--seconds must be positive, got {seconds}")
+    base = Task(
+        "generate",
+        "JenkinsTrack-v0",
+        "track",
+        seed,
+        1,
+        {"encoder": encoder, "intention": "open_loop"},
+    )
+    envs = make_envs(base, 1)
+    traces = []
+    try:
+        config = envs.unwrapped.config
+        controller = resolve_decoder(
+            decoder, n_units=envs.unwrapped.n_units, action_limit=config.action_limit
+        )
+        for k, (label, path, duration) in enumerate(trajectories(trajectory, config)):
+            duration = duration if seconds is None else min(duration, seconds)
+            recording = Recording(replace(base, name=label, seed=seed + k), k, seed + k)
+            run_wave(envs, controller, [recording], options={"path": path, "duration_s": duration})
+            episode = score_episode(recording, config)
+            if episode.failed:
+                raise JenkinsError(f"the decoder failed: {episode.describe_failure()}")
+            traces.append(to_trace(recording, config, episode))
+        n_units = envs.unwrapped.n_units
+    finally:
+        envs.close()
+    path = write_episodes(out, traces, n_units=n_units, seed=seed)
+    counts = np.concatenate([t.counts for t in traces])
+    return {
+        "out": str(path),
+        "trajectories": [t.task for t in traces],
+        "n_trials": len(traces),
+        "n_units": n_units,
+        "n_bins": len(counts),
+        "seconds": len(counts) * BIN_S,
+        "mean_rate_hz": float(counts.mean() / BIN_S),
+        "decoded_velocity_r2": r2_score(
+            np.concatenate([t.intended for t in traces]),
+            np.concatenate([t.decoded for t in traces]),
+        ),
+    }
+
+
+def main(argv: list[str], prog: str) -> int:
+    args = build_parser(prog).parse_args(argv)
+    try:
+        result = generate(
+            Path(args.out),
+            encoder=args.encoder,
+            trajectory=args.trajectory,
+            seconds=args.seconds,
+            decoder=args.decoder,
+            seed=args.seed,
+        )
+    except (JenkinsError, KeyError, ValueError) as error:
+        message = error.args[0] if isinstance(error, KeyError) and error.args else str(error)
+        return fail(message, args.json)
+    if not args.json:
+        print(f"wrote {result['out']}", file=sys.stderr)
+    emit(result, args.json)
+    return 0
