@@ -100,11 +100,17 @@ def class_metrics(log_probs: torch.Tensor, targets: torch.Tensor) -> dict:
     return {"loss": loss, "accuracy": float(hit.float().mean()), "accuracy_per_class": per_class}
 
 
+def marginal_log_probs(stream: TokenStream) -> torch.Tensor:
+    """Log of each unit's class histogram (U, 9) over ``stream`` (lightly smoothed)."""
+    n_units = stream.targets.shape[1]
+    flat = (torch.arange(n_units) * COUNT_CLASSES + stream.targets).reshape(-1)
+    hist = torch.bincount(flat, minlength=n_units * COUNT_CLASSES).view(n_units, -1) + 0.5
+    return (hist / hist.sum(-1, keepdim=True)).log()
+
+
 def marginal_loss(train: TokenStream, val: TokenStream) -> float:
     """Cross-entropy of each unit's training class histogram on ``val`` (a no-model baseline)."""
-    hist = F.one_hot(train.targets, COUNT_CLASSES).float().mean(0) + 1e-6
-    log_p = (hist / hist.sum(-1, keepdim=True)).log()
-    return float(-log_p.gather(1, val.targets.T).mean())
+    return float(-marginal_log_probs(train).gather(1, val.targets.T).mean())
 
 
 @torch.no_grad()
@@ -139,6 +145,9 @@ def train_transformer(model_cfg, cfg: TrainConfig, train: TokenStream, val: Toke
     model = SpikeTransformer(model_cfg)
     velocity = train.lookahead[:, 0]
     model.set_velocity_stats(velocity.mean(0), velocity.std(0))
+    with torch.no_grad():  # start from each unit's marginal count distribution
+        model.head.bias.copy_(marginal_log_probs(train).reshape(-1))
+        model.head.weight.mul_(0.1)
     model.to(device)
     optimiser = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     length = 2 * model_cfg.context
