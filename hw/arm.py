@@ -2,8 +2,9 @@
 
 Radians in and out through the calibration (the bus speaks ticks). Targets are clipped to
 the calibrated joint limits and to ``max_step`` per tick, and what was sent is returned.
-Torque goes off on ``close()``, on any bus error, and at interpreter exit. ``tick()`` waits
-for the 20 ms deadline and feeds a watchdog that holds position when the loop stalls.
+Torque goes off on ``close()``, on any bus error, and at interpreter exit. ``tick()`` checks
+the bus (one Sync Read), waits for the 20 ms deadline and feeds a watchdog that holds
+position when the loop stalls.
 """
 
 from __future__ import annotations
@@ -13,13 +14,11 @@ import time
 from pathlib import Path
 
 import numpy as np
-from jenkins_env.hw.bus import BusError, MotorBus
+from jenkins_env.hw.bus import DEFAULT_LATENCY_MS, BusError, MotorBus
 from jenkins_env.hw.calibration import (
     Calibration,
     configure_servos,
     load_calibration,
-    radians_to_ticks,
-    ticks_to_radians,
 )
 from jenkins_env.hw.control_table import DEFAULT_BAUDRATE, TORQUE_OFF, TORQUE_ON
 from jenkins_env.hw.safety import TickClock, Watchdog, require_calibration
@@ -43,6 +42,7 @@ class DynamixelArm(Arm):
         max_step: largest target change per tick (rad), a scalar or one per joint.
         watchdog_margin_s: hold position when a tick is this much later than 20 ms.
         retries: bus retries of a read that got no or a corrupted reply.
+        latency_ms: the USB adapter's latency timer (see ``MotorBus``).
         home: joint angles (rad) ``reset()`` goes to by default (zeros: mid-range).
         reset_timeout_s: how long ``reset()`` waits to arrive before raising.
     """
@@ -56,6 +56,7 @@ class DynamixelArm(Arm):
         max_step: float | np.ndarray = DEFAULT_MAX_STEP_RAD,
         watchdog_margin_s: float = 0.03,
         retries: int = 1,
+        latency_ms: float = DEFAULT_LATENCY_MS,
         home: np.ndarray | None = None,
         reset_timeout_s: float = 5.0,
     ):
@@ -69,8 +70,11 @@ class DynamixelArm(Arm):
         self.clock = TickClock(BIN_S)
         self.watchdog = Watchdog(self._hold, BIN_S, watchdog_margin_s)
         self._last_sent: np.ndarray | None = None
+        self.last_joints: np.ndarray | None = None
         self._closed = False
-        self.bus = MotorBus.koch(port, "follower", baudrate=baudrate, retries=retries)
+        self.bus = MotorBus.koch(
+            port, "follower", baudrate=baudrate, retries=retries, latency_ms=latency_ms
+        )
         self.bus.open()
         atexit.register(self.close)
         try:
@@ -99,7 +103,7 @@ class DynamixelArm(Arm):
         present = self.bus.sync_read("present_position")
         self.bus.sync_write("goal_position", present)
         self.bus.sync_write("torque_enable", dict.fromkeys(JOINT_NAMES, TORQUE_ON))
-        self._last_sent = ticks_to_radians([present[j] for j in JOINT_NAMES])
+        self._last_sent = self.calibration.to_radians([present[j] for j in JOINT_NAMES])
 
     # -- Arm interface --
     @property
@@ -119,7 +123,7 @@ class DynamixelArm(Arm):
     def read_joints(self) -> np.ndarray:
         require_calibration(self.calibration)
         present = self._guarded(lambda: self.bus.sync_read("present_position"))
-        return ticks_to_radians([present[j] for j in JOINT_NAMES])
+        return self.calibration.to_radians([present[j] for j in JOINT_NAMES])
 
     def send_targets(self, targets: np.ndarray) -> np.ndarray:
         require_calibration(self.calibration)
@@ -128,14 +132,20 @@ class DynamixelArm(Arm):
             error, self.watchdog.error = self.watchdog.error, None
             raise JenkinsError(f"the watchdog could not hold position: {error}") from error
         sent = self.clip_targets(targets, self._last_sent)
-        ticks = dict(zip(JOINT_NAMES, radians_to_ticks(sent).tolist(), strict=True))
+        ticks = dict(zip(JOINT_NAMES, self.calibration.to_ticks(sent).tolist(), strict=True))
         self._guarded(lambda: self.bus.sync_write("goal_position", ticks))
         self._last_sent = sent
         self.watchdog.start()
         return sent.copy()
 
     def tick(self) -> None:
-        """Wait for the 20 ms deadline, then feed the watchdog."""
+        """Check the bus, wait for the 20 ms deadline, then feed the watchdog.
+
+        The check is a Sync Read of the present joints (kept in ``last_joints``): Sync Writes
+        get no reply, so without it a servo that stopped answering would go unnoticed.
+        """
+        if self.calibration is not None:
+            self.last_joints = self.read_joints()
         self.clock.wait()
         self.watchdog.feed()
 
@@ -173,17 +183,27 @@ class DynamixelArm(Arm):
 
     # -- safety --
     def torque_off(self) -> None:
-        """Turn every servo's torque off (a broadcast Sync Write: needs no reply)."""
+        """Turn every servo's torque off and confirm it; best effort, never raises.
+
+        One broadcast Sync Write, then a Sync Read of Torque Enable; a servo still on (or
+        any, when the confirmation fails) gets its own Write.
+        """
         try:
             self.bus.sync_write("torque_enable", dict.fromkeys(JOINT_NAMES, TORQUE_OFF))
+            still_on = [j for j, on in self.bus.sync_read("torque_enable").items() if on]
         except BusError:
-            pass
+            still_on = list(JOINT_NAMES)
+        for joint in still_on:
+            try:
+                self.bus.write("torque_enable", joint, TORQUE_OFF)
+            except BusError:
+                pass
 
     def _hold(self) -> None:
         """Watchdog action: goal := present position on every servo."""
         present = self._guarded(lambda: self.bus.sync_read("present_position"))
         self._guarded(lambda: self.bus.sync_write("goal_position", present))
-        self._last_sent = ticks_to_radians([present[j] for j in JOINT_NAMES])
+        self._last_sent = self.calibration.to_radians([present[j] for j in JOINT_NAMES])
 
     def _guarded(self, action):
         """Run a bus action; on a bus error turn torque off, then re-raise."""

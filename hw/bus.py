@@ -8,7 +8,9 @@ radians; :mod:`jenkins_env.hw.arm` does the conversion.
 Retries (documented behaviour): a read that times out or returns a corrupted or short
 status packet, or that the servo reports as a CRC error, is retried ``retries`` times before
 ``ServoNoReply`` / ``ServoCorruptReply`` is raised. A reply that arrives later than the
-SDK's packet timeout (about 34 ms) counts as no reply. A status error (range, limit, access)
+SDK's packet timeout (about 34 ms, see ``latency_ms``) counts as no reply; if it arrives
+during the retry it is taken as the retry's answer (same servo, same register), and if it
+arrives after the last try it is flushed before the next instruction. A status error (range, limit, access)
 is not retried (``ServoStatusError``), nor is the hardware-alert bit (``HardwareAlert``:
 reboot the servo after fixing the cause). Sync writes have no reply and cannot fail on the
 bus side. Every call holds a lock, so a watchdog thread may share the bus.
@@ -45,6 +47,9 @@ HARDWARE_ERROR_BITS: dict[int, str] = {
     5: "overload",
 }
 """Bits of the Hardware Error Status register (address 70)."""
+
+DEFAULT_LATENCY_MS: float = float(sdk.port_handler.LATENCY_TIMER)
+"""The SDK's USB latency timer (ms): status packets are awaited about twice this long."""
 
 _RETRIABLE = (sdk.COMM_RX_TIMEOUT, sdk.COMM_RX_CORRUPT, sdk.COMM_RX_FAIL)
 _SDK_FAILURES = (OSError, serial.SerialException, IndexError, ValueError, TypeError)
@@ -100,8 +105,28 @@ def koch_motors(arm: str) -> tuple[Motor, ...]:
     )
 
 
+class _PortHandler(sdk.PortHandler):
+    """The SDK's port handler with the adapter's latency timer as a setting.
+
+    The SDK waits ``2 * LATENCY_TIMER + 2`` ms (plus the bytes' time) for a status packet,
+    with ``LATENCY_TIMER`` fixed at 16 ms (an FTDI adapter's default).
+    """
+
+    def __init__(self, port_name: str, latency_ms: float):
+        super().__init__(port_name)
+        self.latency_ms = float(latency_ms)
+
+    def setPacketTimeout(self, packet_length):  # noqa: N802 - the SDK's name
+        self.packet_start_time = self.getCurrentTime()
+        self.packet_timeout = self.tx_time_per_byte * packet_length + 2.0 * self.latency_ms + 2.0
+
+
 class MotorBus:
-    """Register access to a set of servos on one serial port (1 Mbaud Protocol 2.0)."""
+    """Register access to a set of servos on one serial port (1 Mbaud Protocol 2.0).
+
+    ``latency_ms`` is the USB adapter's latency timer (the SDK's 16 ms by default); the
+    reply timeout is about twice it. Raise it for an emulated bus on a busy machine.
+    """
 
     def __init__(
         self,
@@ -110,7 +135,10 @@ class MotorBus:
         *,
         baudrate: int = DEFAULT_BAUDRATE,
         retries: int = 1,
+        latency_ms: float = DEFAULT_LATENCY_MS,
     ):
+        if not latency_ms > 0:
+            raise ValueError(f"latency_ms must be positive, got {latency_ms}")
         if baudrate not in BAUD_RATE_VALUES.values():
             valid = ", ".join(str(b) for b in BAUD_RATE_VALUES.values())
             raise ValueError(f"baud rate {baudrate} is not a Dynamixel rate; valid: {valid}")
@@ -120,6 +148,7 @@ class MotorBus:
         self.motors: tuple[Motor, ...] = tuple(motors)
         self.baudrate = int(baudrate)
         self.retries = int(retries)
+        self.latency_ms = float(latency_ms)
         self._by_joint = {m.joint: m for m in self.motors}
         self._by_id = {m.servo_id: m for m in self.motors}
         self._lock = threading.RLock()
@@ -140,7 +169,7 @@ class MotorBus:
         with self._lock:
             if self._port is not None:
                 return self
-            handler = sdk.PortHandler(self.port)
+            handler = _PortHandler(self.port, self.latency_ms)
             try:
                 opened = handler.openPort() and handler.setBaudRate(self.baudrate)
             except (OSError, serial.SerialException) as exc:

@@ -2,9 +2,13 @@
 
 LeRobot's procedure: with torque off, place the arm at mid-range and set each servo's Homing
 Offset to ``2047 - present position`` (so mid-range reads 2047 ticks), then sweep every
-joint through its range to record the lowest and highest present position. A joint angle is
-``(present - 2047) * 2 pi / 4096`` radians: zero at mid-range; the swept range gives the
-joint limits. One JSON file per arm; loading it checks the IDs and models of the Koch arm.
+joint through its range to record the lowest and highest present position.
+
+Joint angles are in the MuJoCo model's convention, so FK and IK apply to the real arm:
+``q = mid_range_rad + direction * (present - 2047) * 2 pi / 4096``, where ``mid_range_rad``
+is the model's angle at the physical mid-range (by default the middle of the model's joint
+range) and ``direction`` is -1 for a servo mounted against the model's joint axis. The swept
+range gives the joint limits. One JSON file per arm; loading it checks the IDs and models.
 """
 
 from __future__ import annotations
@@ -19,7 +23,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from jenkins_env.hw.bus import BusError, MotorBus
+from jenkins_env.hw.bus import DEFAULT_LATENCY_MS, BusError, MotorBus
 from jenkins_env.hw.control_table import (
     ARM_MODELS,
     CENTER_TICKS,
@@ -59,6 +63,8 @@ class JointCalibration:
     homing_offset: int
     range_min: int
     range_max: int
+    mid_range_rad: float = 0.0
+    direction: int = 1
 
 
 @dataclass(frozen=True)
@@ -71,12 +77,36 @@ class Calibration:
     @property
     def lower_limits(self) -> np.ndarray:
         """Lowest swept joint angle (rad), shape (6,)."""
-        return ticks_to_radians([j.range_min for j in self.joints])
+        ends = self.to_radians(
+            [[j.range_min for j in self.joints], [j.range_max for j in self.joints]]
+        )
+        return ends.min(axis=0)
 
     @property
     def upper_limits(self) -> np.ndarray:
         """Highest swept joint angle (rad), shape (6,)."""
-        return ticks_to_radians([j.range_max for j in self.joints])
+        ends = self.to_radians(
+            [[j.range_min for j in self.joints], [j.range_max for j in self.joints]]
+        )
+        return ends.max(axis=0)
+
+    def to_radians(self, ticks) -> np.ndarray:
+        """Joint angles (rad) of present positions after homing (ticks, last axis 6)."""
+        offset = np.asarray(ticks, dtype=float) - CENTER_TICKS
+        return self._mid + self._direction * offset * RAD_PER_TICK
+
+    def to_ticks(self, radians) -> np.ndarray:
+        """Goal positions (integer ticks after homing) of joint angles (rad, last axis 6)."""
+        offset = (np.asarray(radians, dtype=float) - self._mid) * self._direction / RAD_PER_TICK
+        return np.rint(offset + CENTER_TICKS).astype(np.int64)
+
+    @property
+    def _mid(self) -> np.ndarray:
+        return np.array([j.mid_range_rad for j in self.joints])
+
+    @property
+    def _direction(self) -> np.ndarray:
+        return np.array([j.direction for j in self.joints], dtype=float)
 
     @property
     def homing_offsets(self) -> dict[str, int]:
@@ -95,6 +125,8 @@ class Calibration:
                     "homing_offset": j.homing_offset,
                     "range_min": j.range_min,
                     "range_max": j.range_max,
+                    "mid_range_rad": j.mid_range_rad,
+                    "direction": j.direction,
                 }
                 for j in self.joints
             },
@@ -116,16 +148,6 @@ class Calibration:
                     f"{found}, but the {self.arm} calibration expects a {joint.model} "
                     f"({MODEL_NUMBERS[joint.model]}): is the {self.arm} arm on this port?"
                 )
-
-
-def ticks_to_radians(ticks) -> np.ndarray:
-    """Joint angle (rad) of present positions after homing (ticks)."""
-    return (np.asarray(ticks, dtype=float) - CENTER_TICKS) * RAD_PER_TICK
-
-
-def radians_to_ticks(radians) -> np.ndarray:
-    """Goal positions (integer ticks, after homing) of joint angles (rad)."""
-    return np.rint(np.asarray(radians, dtype=float) / RAD_PER_TICK + CENTER_TICKS).astype(np.int64)
 
 
 def default_calibration_path(arm: str) -> Path:
@@ -182,12 +204,14 @@ def _parse(path: Path) -> Calibration:
                     homing_offset=_integer(entry["homing_offset"]),
                     range_min=_integer(entry["range_min"]),
                     range_max=_integer(entry["range_max"]),
+                    mid_range_rad=_number(entry["mid_range_rad"]),
+                    direction=_integer(entry["direction"]),
                 )
             )
         except (KeyError, TypeError, ValueError) as exc:
             raise CalibrationError(
-                f"{path}: joint {name} needs integer id, homing_offset, range_min, range_max "
-                f"and a model name ({exc!r})"
+                f"{path}: joint {name} needs integer id, homing_offset, range_min, range_max, "
+                f"direction, a number mid_range_rad and a model name ({exc!r})"
             ) from None
     return Calibration(arm, tuple(joints))
 
@@ -196,6 +220,12 @@ def _integer(value) -> int:
     if isinstance(value, bool) or not isinstance(value, int):
         raise ValueError(f"{value!r} is not an integer")
     return value
+
+
+def _number(value) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value):
+        raise ValueError(f"{value!r} is not a finite number")
+    return float(value)
 
 
 def _validate(calibration: Calibration) -> None:
@@ -212,6 +242,8 @@ def _validate(calibration: Calibration) -> None:
             )
         if joint.model != model:
             raise CalibrationError(f"{where}: model {joint.model!r}, but the Koch has a {model}")
+        if joint.direction not in (1, -1):
+            raise CalibrationError(f"{where}: direction must be 1 or -1, got {joint.direction}")
         if joint.range_max - joint.range_min < MIN_RANGE_TICKS:
             raise CalibrationError(
                 f"{where}: range {joint.range_min}..{joint.range_max} ticks is under "
@@ -293,14 +325,35 @@ class ScriptedPrompter:
         return done
 
 
-def calibrate(bus: MotorBus, arm: str, prompter, poll_s: float = 0.01) -> Calibration:
-    """Run the two-step procedure on an open bus holding ``arm``; torque stays off."""
+def model_mid_range(arm: str) -> np.ndarray:
+    """Middle of each joint's range in the MuJoCo model of ``arm`` (rad)."""
+    from jenkins_env.kinematics import joint_limits  # MuJoCo: only when calibrating
+
+    lower, upper = joint_limits(arm)
+    return (lower + upper) / 2.0
+
+
+def calibrate(
+    bus: MotorBus,
+    arm: str,
+    prompter,
+    mid_range_rad=None,
+    directions=None,
+    poll_s: float = 0.01,
+) -> Calibration:
+    """Run the two-step procedure on an open bus holding ``arm``; torque stays off.
+
+    ``mid_range_rad`` (default :func:`model_mid_range`) and ``directions`` (default all 1)
+    map ticks to the model's joint angles (see the module docstring).
+    """
+    directions = (1,) * len(JOINT_NAMES) if directions is None else tuple(directions)
     models = arm_models(arm)
+    mids = model_mid_range(arm) if mid_range_rad is None else np.asarray(mid_range_rad, float)
     bus.check_models()
     configure_servos(bus, None)
     for joint in JOINT_NAMES:
         bus.write("homing_offset", joint, 0)
-    prompter.confirm(f"Move the {arm} arm to the middle of every joint's range")
+    prompter.confirm(f"Move the {arm} arm to the middle of every joint's range (gripper half open)")
     present = bus.sync_read("present_position")
     offsets = {j: CENTER_TICKS - present[j] for j in JOINT_NAMES}
     for joint, offset in offsets.items():
@@ -319,8 +372,8 @@ def calibrate(bus: MotorBus, arm: str, prompter, poll_s: float = 0.01) -> Calibr
             f"{', '.join(narrow)}; run the calibration again and move each through its range"
         )
     joints = tuple(
-        JointCalibration(j, SERVO_IDS[j], m, offsets[j], low[j], high[j])
-        for j, m in zip(JOINT_NAMES, models, strict=True)
+        JointCalibration(j, SERVO_IDS[j], m, offsets[j], low[j], high[j], float(mid), int(d))
+        for j, m, mid, d in zip(JOINT_NAMES, models, mids, directions, strict=True)
     )
     return load_calibration(Calibration(arm, joints), arm)
 
@@ -335,6 +388,12 @@ def main(argv: list[str], prog: str) -> int:
     parser.add_argument("--out", type=Path, default=None, help="JSON file to write")
     parser.add_argument("--baud", type=int, default=DEFAULT_BAUDRATE)
     parser.add_argument(
+        "--latency-ms",
+        type=float,
+        default=DEFAULT_LATENCY_MS,
+        help="USB adapter latency timer; replies are awaited about twice this long",
+    )
+    parser.add_argument(
         "--sweep-seconds",
         type=float,
         default=None,
@@ -345,7 +404,9 @@ def main(argv: list[str], prog: str) -> int:
     out = args.out or default_calibration_path(args.arm)
     prompter = ScriptedPrompter(args.sweep_seconds) if args.sweep_seconds else ConsolePrompter()
     try:
-        with MotorBus.koch(args.port, args.arm, baudrate=args.baud) as bus:
+        with MotorBus.koch(
+            args.port, args.arm, baudrate=args.baud, latency_ms=args.latency_ms
+        ) as bus:
             calibration = calibrate(bus, args.arm, prompter)
     except (BusError, CalibrationError, ValueError) as exc:
         return fail(str(exc), args.json)
@@ -355,9 +416,11 @@ def main(argv: list[str], prog: str) -> int:
         j.joint: {
             "homing_offset": j.homing_offset,
             "range_ticks": [j.range_min, j.range_max],
-            "range_deg": np.degrees(ticks_to_radians([j.range_min, j.range_max])).round(1),
+            "range_deg": [round(float(np.degrees(lo)), 1), round(float(np.degrees(hi)), 1)],
         }
-        for j in calibration.joints
+        for j, lo, hi in zip(
+            calibration.joints, calibration.lower_limits, calibration.upper_limits, strict=True
+        )
     }
     emit(result, args.json)
     return 0

@@ -6,12 +6,11 @@ import atexit
 from pathlib import Path
 
 import numpy as np
-from jenkins_env.hw.bus import MotorBus
+from jenkins_env.hw.bus import DEFAULT_LATENCY_MS, MotorBus
 from jenkins_env.hw.calibration import (
     Calibration,
     configure_servos,
     load_calibration,
-    ticks_to_radians,
 )
 from jenkins_env.hw.control_table import DEFAULT_BAUDRATE
 
@@ -32,10 +31,13 @@ class LeaderArm:
         *,
         baudrate: int = DEFAULT_BAUDRATE,
         retries: int = 1,
+        latency_ms: float = DEFAULT_LATENCY_MS,
     ):
         self.calibration = load_calibration(calibration, "leader")
         self._closed = False
-        self.bus = MotorBus.koch(port, "leader", baudrate=baudrate, retries=retries)
+        self.bus = MotorBus.koch(
+            port, "leader", baudrate=baudrate, retries=retries, latency_ms=latency_ms
+        )
         self.bus.open()
         atexit.register(self.close)
         try:
@@ -52,7 +54,7 @@ class LeaderArm:
     def read_joints(self) -> np.ndarray:
         """Present joint angles (rad), shape (6,)."""
         present = self.bus.sync_read("present_position")
-        return ticks_to_radians([present[j] for j in JOINT_NAMES])
+        return self.calibration.to_radians([present[j] for j in JOINT_NAMES])
 
     def trigger(self, joints: np.ndarray) -> float:
         """How far the gripper trigger is pulled in ``joints``: 0 at its low end, 1 at its high."""

@@ -36,7 +36,7 @@ class TickClock:
     """Paces a loop at ``period_s`` and records each tick's work time and period.
 
     ``wait()`` sleeps until the next deadline. A tick whose work overran the deadline is
-    counted as missed and the schedule restarts from now (no burst of catch-up ticks).
+    missed, and the schedule restarts from now (no burst of catch-up ticks).
     """
 
     def __init__(self, period_s: float = BIN_S):
@@ -45,7 +45,6 @@ class TickClock:
         self.period_s = float(period_s)
         self.work_s: list[float] = []
         self.periods_s: list[float] = []
-        self.missed = 0
         self._tick_start: float | None = None
         self._deadline: float | None = None
 
@@ -62,7 +61,6 @@ class TickClock:
         self.work_s.append(now - self._tick_start)
         late = max(0.0, now - self._deadline)
         if late > 0:
-            self.missed += 1
             self._deadline = now
         else:
             _sleep_until(self._deadline)
@@ -72,16 +70,20 @@ class TickClock:
         self._deadline += self.period_s
         return late
 
-    def stats(self) -> dict[str, float | int]:
-        """Ticks, missed ticks, and median / 99th percentile of work time and period (ms)."""
-        work = np.asarray(self.work_s) * 1e3
-        period = np.asarray(self.periods_s) * 1e3
+    def stats(self, first: int = 0) -> dict[str, float | int]:
+        """Ticks, missed ticks, and median / 99th percentile of work time and period (ms).
+
+        ``first`` skips the ticks before it (e.g. a reset before the loop proper).
+        """
+        work = np.asarray(self.work_s[first:]) * 1e3
+        period = np.asarray(self.periods_s[first:]) * 1e3
         if work.size == 0:
             return {"ticks": 0, "missed_ticks": 0}
+        budget = self.period_s * 1e3
         return {
             "ticks": int(work.size),
-            "missed_ticks": int(self.missed),
-            "budget_ms": self.period_s * 1e3,
+            "missed_ticks": int(np.sum(work > budget)),
+            "budget_ms": budget,
             "work_median_ms": float(np.median(work)),
             "work_p99_ms": float(np.percentile(work, 99)),
             "period_median_ms": float(np.median(period)),

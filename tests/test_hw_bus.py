@@ -18,6 +18,9 @@ from jenkins_env.hw.bus import (
 from jenkins_env.hw.emulator import BusEmulator
 from jenkins_env.hw.scan import main as scan_main
 
+LATENCY_MS = 100
+"""Generous reply timeouts (~0.2 s): the emulator thread may wait for a busy CPU."""
+
 
 @pytest.fixture
 def emulator():
@@ -27,7 +30,7 @@ def emulator():
 
 @pytest.fixture
 def bus(emulator):
-    with MotorBus.koch(emulator.port, "follower", retries=1) as bus:
+    with MotorBus.koch(emulator.port, "follower", retries=1, latency_ms=LATENCY_MS) as bus:
         yield bus
 
 
@@ -97,10 +100,10 @@ def test_persistent_faults_raise_errors_naming_the_servo(emulator, bus):
     with pytest.raises(ServoCorruptReply, match=r"servo 6 \(gripper\).*corrupted") as info:
         bus.sync_read("present_position")
     assert info.value.joint == "gripper"
-    emulator.delay_replies(2, 0.1, count=2)  # later than the packet timeout, twice
+    emulator.delay_replies(2, 0.5)  # later than both tries' timeouts (~0.2 s each)
     with pytest.raises(ServoNoReply, match="shoulder_lift"):
         bus.read("present_position", 2)
-    time.sleep(0.1)
+    time.sleep(0.3)
     assert bus.read("present_position", 2) == 1500  # the stale reply was flushed
 
 
@@ -117,7 +120,7 @@ def test_vanished_servo_times_out(emulator, bus):
     start = time.monotonic()
     with pytest.raises(ServoNoReply, match="shoulder_lift"):
         bus.sync_read("present_position")
-    assert time.monotonic() - start < 1.0
+    assert time.monotonic() - start < 2.0
 
 
 def test_malformed_replies_never_crash_the_reader(emulator):
@@ -144,6 +147,7 @@ def test_malformed_replies_never_crash_the_reader(emulator):
             except BusError:
                 continue
             assert value == 2000
+    with MotorBus.koch(emulator.port, "follower", retries=2, latency_ms=LATENCY_MS) as bus:
         assert bus.read("present_position", 3) == 2000
 
 
