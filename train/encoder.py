@@ -7,6 +7,8 @@ as streaming generation. A growing share of the input counts is replaced by the 
 samples (two-pass scheduled sampling), so the model learns to continue from what it
 generated, not only from recorded spiking: that is what keeps long closed-loop runs stable.
 Training stops after ``--epochs`` or ``--max-minutes``; the best validation epoch is saved.
+On the CPU the minutes are process CPU time (one thread: core-minutes), so the budget means
+the same work on a busy shared machine; on a GPU they are wall-clock minutes.
 """
 
 from __future__ import annotations
@@ -159,15 +161,14 @@ def train_transformer(model_cfg, cfg: TrainConfig, train: TokenStream, val: Toke
     steps_per_epoch = max(1, len(train) // (length * cfg.batch_size))
     budget_s = cfg.max_minutes * 60.0
     warmup_steps = min(200, max(1, cfg.epochs * steps_per_epoch // 10))
-    started = time.monotonic()
+    clock = time.process_time if device.type == "cpu" else time.monotonic
+    started, wall_started = clock(), time.monotonic()
     best, best_state, history, step = math.inf, None, [], 0
     for epoch in range(1, cfg.epochs + 1):
         model.train()
         losses = []
         for _ in range(steps_per_epoch):
-            progress = max(
-                step / (cfg.epochs * steps_per_epoch), (time.monotonic() - started) / budget_s
-            )
+            progress = max(step / (cfg.epochs * steps_per_epoch), (clock() - started) / budget_s)
             warm = min(1.0, (step + 1) / warmup_steps)
             for group in optimiser.param_groups:
                 group["lr"] = (
@@ -187,7 +188,7 @@ def train_transformer(model_cfg, cfg: TrainConfig, train: TokenStream, val: Toke
             losses.append(loss.item())
             step += 1
         metrics = evaluate(model, val, device)
-        minutes = (time.monotonic() - started) / 60
+        minutes = (clock() - started) / 60
         history.append(
             {
                 "epoch": epoch,
@@ -210,7 +211,9 @@ def train_transformer(model_cfg, cfg: TrainConfig, train: TokenStream, val: Toke
     summary = {
         "epochs_run": len(history),
         "steps": step,
-        "minutes": (time.monotonic() - started) / 60,
+        "minutes": (clock() - started) / 60,
+        "minutes_clock": "process CPU time" if device.type == "cpu" else "wall clock",
+        "wall_minutes": (time.monotonic() - wall_started) / 60,
         "best_epoch": int(np.argmin([h["val_loss"] for h in history]) + 1),
     }
     return model, history, summary
@@ -246,7 +249,12 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
     parser.add_argument("--out", help="checkpoint folder (default: ./encoder_checkpoint)")
     parser.add_argument("--model", choices=("transformer", "analytic"), default="transformer")
     parser.add_argument("--epochs", type=int, default=TrainConfig.epochs)
-    parser.add_argument("--max-minutes", type=float, default=TrainConfig.max_minutes)
+    parser.add_argument(
+        "--max-minutes",
+        type=float,
+        default=TrainConfig.max_minutes,
+        help="training budget: CPU minutes on the CPU, wall minutes on a GPU",
+    )
     parser.add_argument("--device", default="cpu", help="cpu, cuda or cuda:N")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--batch-size", type=int, default=TrainConfig.batch_size)
