@@ -60,6 +60,7 @@ class EnvConfig:
     leader_port: str | None = None
     follower_calibration: str | None = None
     leader_calibration: str | None = None
+    latency_ms: float = 16.0
 
     def __post_init__(self):
         _choice("task", self.task, TASKS)
@@ -94,6 +95,7 @@ class EnvConfig:
             "track_period_s",
             "movement_s",
             "feedback_tau_s",
+            "latency_ms",
         ):
             _positive(name, getattr(self, name))
         for name in (
@@ -118,6 +120,10 @@ class EnvConfig:
             )
         if self.max_episode_steps < 2:
             raise ValueError(f"max_episode_s must cover at least two {BIN_S} s steps")
+        if self.backend == "hardware" and self.render_mode is not None:
+            raise ValueError(
+                "render_mode='rgb_array' needs backend='sim'; the hardware has no camera"
+            )
         if self.backend == "hardware" and self.follower_port is None:
             raise ValueError(
                 "backend='hardware' needs follower_port (e.g. '/dev/ttyUSB0'); find it with `jenkins hw scan`"

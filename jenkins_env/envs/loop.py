@@ -161,4 +161,5 @@ def make_plant(config: EnvConfig):
         config.leader_port,
         config.follower_calibration,
         config.leader_calibration,
+        config.latency_ms,
     )

@@ -122,49 +122,68 @@ class SimPlant:
 
 
 class HardwarePlant:
-    """The real Koch arms on Dynamixel buses (``jenkins_env.hw.DynamixelArm``).
+    """The real follower on its Dynamixel bus (``jenkins_env.hw.arm.DynamixelArm``).
 
-    The follower is required; the leader is driven too when ``leader_port`` is given, otherwise
-    its pose is computed (IK and forward kinematics) without moving anything. One ``step`` waits
-    for the 20 ms tick of the follower's arm.
+    The follower moves to the IK solution of each cursor position; ``step`` waits for its
+    20 ms tick. The leader of a real Koch pair is moved by a person (torque off), so it cannot
+    show the simulated user's plan: its pose is computed (IK and forward kinematics of the
+    plan) unless ``leader_port`` is given, in which case the real leader is read
+    (``jenkins_env.hw.leader.LeaderArm``) and reported. Missing calibration paths default to
+    those ``jenkins calibrate`` writes.
     """
 
     def __init__(
-        self, follower_port, leader_port=None, follower_calibration=None, leader_calibration=None
+        self,
+        follower_port,
+        leader_port=None,
+        follower_calibration=None,
+        leader_calibration=None,
+        latency_ms: float = 16.0,
     ):
-        from jenkins_env.hw import DynamixelArm
+        from jenkins_env.hw.arm import DynamixelArm
+        from jenkins_env.hw.calibration import default_calibration_path
+        from jenkins_env.hw.leader import LeaderArm
 
         self.ik = {name: HandSpaceIK(name) for name in ARMS}
-        self.arms = {
-            "follower": DynamixelArm("follower", follower_port, calibration=follower_calibration)
-        }
-        if leader_port is not None:
-            self.arms["leader"] = DynamixelArm(
-                "leader", leader_port, calibration=leader_calibration
-            )
-        self._target_world = self.ik["follower"].to_world(np.zeros(2))
         self.cursor_limit_m = cursor_limit_m()
+        self.follower = DynamixelArm.connect(
+            follower_port,
+            follower_calibration or default_calibration_path("follower"),
+            latency_ms=latency_ms,
+        )
+        self.leader = None
+        try:
+            if leader_port is not None:
+                self.leader = LeaderArm.connect(
+                    leader_port,
+                    leader_calibration or default_calibration_path("leader"),
+                    latency_ms=latency_ms,
+                )
+        except BaseException:
+            self.follower.close()
+            raise
+        self._target_world = self.ik["follower"].to_world(np.zeros(2))
 
     def reset(self) -> dict[str, ArmState]:
-        for name in ARMS:
-            q = self.ik[name].reset()
-            if name in self.arms:
-                self.arms[name].reset(q)
+        self.ik["leader"].reset()
+        self.follower.reset(self.ik["follower"].reset())
         return self.states()
 
     def step(self, commands: dict[str, np.ndarray]) -> dict[str, ArmState]:
-        for name in ARMS:
-            q = self.ik[name].solve(commands[name])
-            if name in self.arms:
-                self.arms[name].send_targets(q)
-        for arm in self.arms.values():
-            arm.tick()
+        self.follower.send_targets(self.ik["follower"].solve(commands["follower"]))
+        self.ik["leader"].solve(commands["leader"])
+        self.follower.tick()
         return self.states()
 
     def states(self) -> dict[str, ArmState]:
+        joints = {
+            "follower": self.follower.read_joints(),
+            "leader": self.leader.read_joints()
+            if self.leader is not None
+            else self.ik["leader"].q.copy(),
+        }
         out = {}
-        for name in ARMS:
-            q = self.arms[name].read_joints() if name in self.arms else self.ik[name].q.copy()
+        for name, q in joints.items():
             world = forward_kinematics(name, q)
             out[name] = ArmState(q, world, self.ik[name].to_hand(world), self.ik[name].residual_m)
         return out
@@ -179,5 +198,6 @@ class HardwarePlant:
         )
 
     def close(self) -> None:
-        for arm in self.arms.values():
-            arm.close()
+        if self.leader is not None:
+            self.leader.close()
+        self.follower.close()

@@ -157,7 +157,13 @@ class JenkinsReachEnv(gym.Env):
     | ``feedback_tau_s`` | float | 0.2 | time constant of the feedback correction |
     | ``distance_weight``, ``success_reward``, ``effort_weight`` | float | 10, 10, 0.01 | reward weights |
     | ``follower_port``, ``leader_port`` | str | None | serial ports (hardware backend) |
-    | ``follower_calibration``, ``leader_calibration`` | str | None | calibration JSON files (hardware) |
+    | ``follower_calibration``, ``leader_calibration`` | str | None | calibration JSON files (hardware; default: where ``jenkins calibrate`` writes them) |
+    | ``latency_ms`` | float | 16 | the USB adapter's latency timer (hardware) |
+
+    ``backend="hardware"`` drives the real follower (``jenkins_env.hw.arm.DynamixelArm``) and
+    waits for its 20 ms tick each step. A real leader is moved by a person (torque off), so
+    the leader pose in ``info`` is the plan's (IK and FK, nothing moves) unless
+    ``leader_port`` is given, in which case the real leader is read and reported.
 
     The tracking task's parameters (``track_*``) are described on ``JenkinsTrack-v0``.
 
