@@ -43,7 +43,7 @@ class DynamixelArm(Arm):
         watchdog_margin_s: hold position when a tick is this much later than 20 ms.
         retries: bus retries of a read that got no or a corrupted reply.
         latency_ms: the USB adapter's latency timer (see ``MotorBus``).
-        home: joint angles (rad) ``reset()`` goes to by default (zeros: mid-range).
+        home: joint angles (rad) ``reset()`` goes to by default (the model's ``home`` keyframe).
         reset_timeout_s: how long ``reset()`` waits to arrive before raising.
     """
 
@@ -152,8 +152,12 @@ class DynamixelArm(Arm):
     def reset(self, qpos: np.ndarray | None = None) -> np.ndarray:
         """Step toward ``qpos`` (default ``home``) at ``max_step`` per tick until there."""
         require_calibration(self.calibration)
+        if qpos is None and self._home is None:
+            from jenkins_env.kinematics import home_pose  # MuJoCo: only when needed
+
+            self._home = home_pose("follower")
         if qpos is None:
-            qpos = self._home if self._home is not None else np.zeros(len(JOINT_NAMES))
+            qpos = self._home
         target = np.clip(validate_joint_vector(qpos, "qpos"), self.lower_limits, self.upper_limits)
         deadline = time.monotonic() + self.reset_timeout_s
         while True:

@@ -497,25 +497,38 @@ def sine_motion(center_ticks: float, amplitude_ticks: float, period_s: float, ph
 def main(argv: list[str], prog: str) -> int:
     parser = argparse.ArgumentParser(
         prog=prog,
-        description="Emulate the Koch v1.1 servo bus on a pseudo-terminal; pass the printed "
-        "path as --port / --leader / --follower to the other hardware commands.",
+        description="Emulate the Koch v1.1 servo buses on pseudo-terminals; pass the printed "
+        "paths as --port / --leader / --follower to the other hardware commands. To try the "
+        "whole chain: `jenkins hw emulate --sweep-seconds 20 --move-leader`, then calibrate "
+        "both arms with --sweep-seconds within those 20 s, then run `jenkins teleop`.",
     )
     parser.add_argument("--arm", choices=("follower", "leader", "both"), default="both")
     parser.add_argument("--seconds", type=float, default=None, help="stop after this long")
     parser.add_argument(
+        "--sweep-seconds",
+        type=float,
+        default=0.0,
+        help="for this long, every joint sweeps through its range (a person calibrating)",
+    )
+    parser.add_argument(
         "--move-leader",
         action="store_true",
-        help="sweep the leader's joints slowly (a person moving it) once calibrated",
+        help="after the sweep, keep moving the leader slowly (a person teleoperating)",
     )
     add_json_flag(parser)
     args = parser.parse_args(argv)
     arms = ("follower", "leader") if args.arm == "both" else (args.arm,)
     emulators = {arm: BusEmulator.koch(arm) for arm in arms}
     ports = {arm: emulator.start() for arm, emulator in emulators.items()}
-    if args.move_leader and "leader" in emulators:
-        for i, servo_id in enumerate(SERVO_IDS.values()):
-            motion = sine_motion(2047.0, 300.0, 4.0 + i, phase=i)
-            emulators["leader"].set_motion(servo_id, motion)
+    timer = None
+    if args.sweep_seconds > 0:
+        for emulator in emulators.values():
+            _script(emulator, amplitude_ticks=600.0, period_s=1.0)
+        timer = threading.Timer(args.sweep_seconds, _after_sweep, (emulators, args.move_leader))
+        timer.daemon = True
+        timer.start()
+    else:
+        _after_sweep(emulators, args.move_leader)
     if args.json:
         emit({"ports": ports}, True)
     else:
@@ -529,6 +542,8 @@ def main(argv: list[str], prog: str) -> int:
     except KeyboardInterrupt:
         pass
     finally:
+        if timer is not None:
+            timer.cancel()
         for emulator in emulators.values():
             emulator.stop()
     result = {
@@ -538,3 +553,18 @@ def main(argv: list[str], prog: str) -> int:
     }
     emit(result, args.json)
     return 0
+
+
+def _script(emulator: BusEmulator, amplitude_ticks: float, period_s: float) -> None:
+    """Sine motions about each servo's present encoder position, one period per joint."""
+    for i, servo in enumerate(emulator.servos.values()):
+        motion = sine_motion(servo.actual, amplitude_ticks, period_s * (1 + 0.3 * i), phase=i)
+        emulator.set_motion(servo.servo_id, motion)
+
+
+def _after_sweep(emulators: dict[str, BusEmulator], move_leader: bool) -> None:
+    for arm, emulator in emulators.items():
+        for servo_id in emulator.servos:
+            emulator.set_motion(servo_id, None)
+        if arm == "leader" and move_leader:
+            _script(emulator, amplitude_ticks=250.0, period_s=3.0)

@@ -25,6 +25,7 @@ from jenkins_env.hw.safety import NotCalibratedError
 from jenkins_env.arm import Arm
 from jenkins_env.constants import JOINT_NAMES
 from jenkins_env.errors import JenkinsError
+from jenkins_env.kinematics import joint_limits
 
 START = [1000, 1500, 2000, 2500, 3000, 3500]
 LATENCY_MS = 100
@@ -90,6 +91,9 @@ def test_calibrate_command_writes_a_file_that_loads(emulator, tmp_path, capsys):
         assert abs(joint.range_min - (2047 - amplitude)) < 40
         assert abs(joint.range_max - (2047 + amplitude)) < 40
     assert result["joints"]["gripper"]["homing_offset"] == 2047 - 3500
+    mids = [j.mid_range_rad for j in calibration.joints]
+    lower, upper = joint_limits("follower")
+    assert np.allclose(mids, (lower + upper) / 2)  # the model's mid-range
     modes = [emulator.servo(i).get("operating_mode") for i in range(1, 7)]
     assert modes == [4, 4, 4, 4, 4, CURRENT_POSITION_MODE]
     assert all(emulator.servo(i).get("return_delay_time") == 0 for i in range(1, 7))
@@ -128,6 +132,19 @@ def test_loading_validates_ids_models_and_arm(emulator, tmp_path):
     with pytest.raises(CalibrationError, match="servo 1 .*1060.*XL330-M077.*leader arm on this"):
         LeaderArm.connect(emulator.port, simple_calibration("leader"), latency_ms=LATENCY_MS)
     assert torque_off(emulator)
+
+
+def test_ticks_map_to_model_radians_through_mid_range_and_direction():
+    joints = tuple(
+        JointCalibration(j, SERVO_IDS[j], m, 0, 1047, 3047, 0.5, -1 if j == "elbow_flex" else 1)
+        for j, m in zip(JOINT_NAMES, ARM_MODELS["follower"], strict=True)
+    )
+    calibration = Calibration("follower", joints)
+    q = calibration.to_radians([2047 + 1024] * 6)
+    assert q[0] == pytest.approx(0.5 + np.pi / 2) and q[2] == pytest.approx(0.5 - np.pi / 2)
+    assert calibration.to_ticks(q).tolist() == [3071] * 6
+    assert calibration.lower_limits[2] == pytest.approx(0.5 - 1000 * 2 * np.pi / 4096)
+    assert np.all(calibration.lower_limits < 0.5) and np.all(calibration.upper_limits > 0.5)
 
 
 def test_follower_reaches_commanded_targets(emulator, arm):
