@@ -105,15 +105,41 @@ class PolicyController(Controller):
 
 
 class BatchController(Controller):
-    """A stable-baselines3 model or policy: one ``predict`` for all active slots."""
+    """A stable-baselines3 model or policy: one ``predict`` for all active slots.
+
+    A model trained on windows of K bins (observation space (K, n_units), e.g. with the env's
+    ``obs_window=K``) run on an env that gives the newest bin gets each episode's last K bins,
+    oldest first, zeros before the episode began, as the env's own window would give it.
+    """
 
     def __init__(self, name: str, model):
         self.name = name
         self.model = model
+        space = getattr(model, "observation_space", None)
+        shape = getattr(space, "shape", None)
+        self.window_bins = shape[0] if shape is not None and len(shape) == 2 else None
+        self.windows: dict[int, np.ndarray] = {}
+
+    def start(self, slot: int, seed: int) -> None:
+        self.windows.pop(slot, None)
+
+    def _windowed(self, slots, observations) -> np.ndarray:
+        observations = np.asarray(observations, dtype=np.float32)
+        if self.window_bins is None or observations.ndim != 2:
+            return observations
+        out = []
+        for slot, newest in zip(slots, observations, strict=True):
+            window = self.windows.get(slot)
+            if window is None:
+                window = np.zeros((self.window_bins, newest.shape[-1]), dtype=np.float32)
+            window = np.concatenate([window[1:], newest[None]])
+            self.windows[slot] = window
+            out.append(window)
+        return np.stack(out)
 
     def act(self, slots, observations, infos):
         try:
-            actions, _ = self.model.predict(np.asarray(observations), deterministic=True)
+            actions, _ = self.model.predict(self._windowed(slots, observations), deterministic=True)
             actions = np.asarray(actions, dtype=np.float64)
             if actions.shape != (len(slots), 2):
                 raise DecoderFailure(

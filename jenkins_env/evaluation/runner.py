@@ -210,22 +210,15 @@ def make_envs(task: Task, num_envs: int):
     )
 
 
-def evaluate(
+def run_suite(
     decoder,
     suite: str | Suite = "reach-v0",
     episodes: int | None = None,
-    save_episodes=None,
     *,
     num_envs: int = DEFAULT_NUM_ENVS,
     progress: bool = False,
-) -> Report:
-    """Score ``decoder`` on ``suite`` (a name or a :class:`Suite`) and return the report.
-
-    ``decoder``: see :func:`jenkins_env.evaluation.controllers.resolve_decoder`.
-    ``episodes`` replaces every task's episode count (the report then records the change);
-    ``save_episodes`` writes every episode to that NWB file
-    (:func:`jenkins_env.evaluation.nwb_export.write_episodes`).
-    """
+) -> tuple[Report, list[EpisodeTrace], int]:
+    """:func:`evaluate`, also returning every episode's trace and the encoder's unit count."""
     from tqdm import tqdm
 
     from jenkins_env import __version__
@@ -237,7 +230,7 @@ def evaluate(
         raise ValueError(f"num_envs must be at least 1, got {num_envs}")
     controller = None
     all_episodes, summaries, traces = [], {}, []
-    n_units = None
+    n_units = 0
     total = sum(t.episodes for t in suite.tasks)
     with tqdm(total=total, desc="episodes", unit="ep", disable=not progress) as bar:
         for task in suite.tasks:
@@ -263,20 +256,42 @@ def evaluate(
             task_episodes = [score_episode(r, config) for r in recordings]
             summaries[task.name] = _summary(task, task_episodes, recordings)
             all_episodes += task_episodes
-            if save_episodes is not None:
-                traces += [
-                    to_trace(r, config, e)
-                    for r, e in zip(recordings, task_episodes, strict=True)
-                    if r.decoded
-                ]
-    if save_episodes is not None:
-        from jenkins_env.evaluation.nwb_export import write_episodes
-
-        write_episodes(save_episodes, traces, n_units=n_units)
-    return Report(
+            traces += [
+                to_trace(r, config, e)
+                for r, e in zip(recordings, task_episodes, strict=True)
+                if r.decoded
+            ]
+    report = Report(
         suite=suite.to_dict(),
         decoder=controller.name,
         package_version=__version__,
         summary=summaries,
         episodes=all_episodes,
     )
+    return report, traces, n_units
+
+
+def evaluate(
+    decoder,
+    suite: str | Suite = "reach-v0",
+    episodes: int | None = None,
+    save_episodes=None,
+    *,
+    num_envs: int = DEFAULT_NUM_ENVS,
+    progress: bool = False,
+) -> Report:
+    """Score ``decoder`` on ``suite`` (a name or a :class:`Suite`) and return the report.
+
+    ``decoder``: see :func:`jenkins_env.evaluation.controllers.resolve_decoder`.
+    ``episodes`` replaces every task's episode count (the report then records the change);
+    ``save_episodes`` writes every episode to that NWB file
+    (:func:`jenkins_env.evaluation.nwb_export.write_episodes`).
+    """
+    report, traces, n_units = run_suite(
+        decoder, suite, episodes, num_envs=num_envs, progress=progress
+    )
+    if save_episodes is not None:
+        from jenkins_env.evaluation.nwb_export import write_episodes
+
+        write_episodes(save_episodes, traces, n_units=n_units)
+    return report
