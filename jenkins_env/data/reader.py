@@ -129,9 +129,10 @@ def _read_open(nwb, path: Path, bin_s: float, valid_only: bool) -> Session:
     hand = hand_series(nwb, path)
 
     columns = _trial_columns(trials_table)
+    valid = _valid_mask(columns)
     keep = np.isfinite(columns["start_time"]) & np.isfinite(columns["stop_time"])
     if valid_only:
-        keep &= _valid_mask(columns)
+        keep &= valid
     rows = np.flatnonzero(keep)
     if rows.size == 0:
         raise DataError(
@@ -157,7 +158,7 @@ def _read_open(nwb, path: Path, bin_s: float, valid_only: bool) -> Session:
     position = _bin_mean(hand_m, timestamps, edges, inner)
     velocity = _bin_mean(velocity_samples, timestamps, edges, inner)
 
-    trials = _trials_metadata(columns, rows, start, bin_s, scale, position, trial_starts)
+    trials = _trials_metadata(columns, rows, start, bin_s, scale, position, trial_starts, valid)
     return Session(
         counts=counts,
         velocity=velocity,
@@ -292,7 +293,7 @@ def _event_bins(
     return out
 
 
-def _trials_metadata(columns, rows, start, bin_s, scale, position, trial_starts) -> Trials:
+def _trials_metadata(columns, rows, start, bin_s, scale, position, trial_starts, valid) -> Trials:
     n = len(rows)
     last_bin = np.maximum(trial_starts[1:] - 1, 0)
     target = position[last_bin] if len(position) else np.zeros((n, 2))
@@ -317,4 +318,5 @@ def _trials_metadata(columns, rows, start, bin_s, scale, position, trial_starts)
         go_cue_bin=_event_bins(columns, "go_cue_time", rows, start, bin_s),
         move_onset_bin=_event_bins(columns, "move_begins_time", rows, start, bin_s),
         condition=condition,
+        valid=valid[rows],
     )

@@ -18,7 +18,8 @@ class Trials:
     ``index``: row in the file's trials table. ``start_time`` / ``stop_time``: s on the
     session clock. ``target``: (n, 2) m, hand frame. ``target_on_bin``, ``go_cue_bin``,
     ``move_onset_bin``: bins from the trial's first bin (``NO_EVENT`` if unknown).
-    ``condition``: the file's ``maze_condition`` (``NO_EVENT`` if absent).
+    ``condition``: the file's ``maze_condition`` (``NO_EVENT`` if absent). ``valid``:
+    ``discard_trial == 0`` and ``task_success == 1`` (True where the columns are absent).
     """
 
     index: np.ndarray
@@ -29,6 +30,7 @@ class Trials:
     go_cue_bin: np.ndarray
     move_onset_bin: np.ndarray
     condition: np.ndarray
+    valid: np.ndarray
 
     def __len__(self) -> int:
         return len(self.index)

@@ -13,7 +13,7 @@ The model (all times in s, positions in m, velocities in m/s):
   holds hand velocity and speed 100 ms in the future (units lead the hand), preparatory
   activity tuned to the target that builds after target onset, and a rotating 2-D state
   (about 1.5 Hz) during the movement. Mean rates are log-normal (median 1.5 Hz, sigma 1.2:
-  mean about 3 Hz, about 40 % of units under 1 Hz). Spikes are Poisson given the rate times a
+  mean about 3 Hz, a third to 40 % of units under 1 Hz). Spikes are Poisson given the rate times a
   gamma gain held for 100 ms, so counts are over-dispersed (Fano about 1.2 in 100 ms
   windows), less so during the movement.
 * **Flags.** About 4 % of trials are discarded (``discard_trial``) and 4 % failed
@@ -44,6 +44,14 @@ LEAD_S = 0.1
 GAIN_BLOCK_S = 0.1
 """Duration over which one gamma gain multiplies a unit's rate (s)."""
 
+FANO_EXCESS_REST = 0.35
+FANO_EXCESS_MOVING = 0.02
+"""Fano factor minus one of a 100 ms count outside and during movement."""
+
+MIN_GAIN_SHAPE = 0.5
+"""Smallest gamma shape, so near-silent blocks do not get extreme gains."""
+
+SPEED_JITTER = 0.03
 N_DIRECTIONS = 8
 KINDS = ("straight", "curved", "via_point")
 N_CONDITIONS = N_DIRECTIONS * (1 + 2 + 2)
@@ -155,7 +163,7 @@ def plan_trials(rng: np.random.Generator, n_trials: int, conditions: Conditions)
     reaction = np.clip(rng.lognormal(np.log(0.32), 0.18, n_trials), 0.2, 0.6)
     distance = np.linalg.norm(conditions.target[condition], axis=1)
     peak = conditions.peak_speed[condition] * np.clip(
-        1 + 0.07 * rng.standard_normal(n_trials), 0.8, 1.2
+        1 + SPEED_JITTER * rng.standard_normal(n_trials), 0.8, 1.2
     )
     path_factor = np.where(conditions.kind[condition] == 0, 1.0, 1.3)
     duration = 1.875 * distance * path_factor / peak
@@ -276,7 +284,7 @@ def unit_weights(rng: np.random.Generator, n_units: int, area: np.ndarray) -> np
     """Each unit's loading (9, n_units) on the latent drive; M1 (area 1) leans on velocity."""
     m1 = area == 1
     preferred = rng.uniform(0, 2 * np.pi, n_units)
-    velocity_gain = np.abs(rng.normal(1.0, 0.3, n_units)) * np.where(m1, 1.1, 0.8)
+    velocity_gain = np.abs(rng.normal(2.0, 0.6, n_units)) * np.where(m1, 1.1, 0.8)
     prep_angle = preferred + rng.normal(0.0, 0.6, n_units)
     prep_gain = rng.uniform(0.3, 0.8, n_units) * np.where(m1, 0.8, 1.3)
     w = np.empty((9, n_units))
@@ -317,20 +325,21 @@ def simulate_spikes(
     scale = mean_rates * n_grid / norm
     cells_per_block = int(round(GAIN_BLOCK_S / GRID_S))
     n_blocks = -(-n_grid // cells_per_block)
-    moving = movement_mask(trials, n_blocks)
-    expected = mean_rates * GAIN_BLOCK_S
-    excess = np.where(moving, 0.12, 0.3)[:, None]
-    shape = np.clip(expected[None, :] / excess, 0.5, 500.0)
-    gain = rng.gamma(shape, 1.0 / shape)
+    excess = np.where(movement_mask(trials, n_blocks), FANO_EXCESS_MOVING, FANO_EXCESS_REST)
     units_out, times_out = [], []
     chunk -= chunk % cells_per_block
     for a in range(0, n_grid, chunk):
         rate = np.exp(x[a : a + chunk] @ weights) * scale
-        block_gain = np.repeat(
-            gain[a // cells_per_block :][: -(-len(rate) // cells_per_block)],
-            cells_per_block,
-            axis=0,
-        )
+        # A gamma gain per 100 ms block with variance excess / (expected count): the block's
+        # count then has Fano 1 + excess whatever the rate (floored for near-silent blocks).
+        blocks = -(-len(rate) // cells_per_block)
+        padded = np.zeros((blocks * cells_per_block, n_units))
+        padded[: len(rate)] = rate
+        expected = padded.reshape(blocks, cells_per_block, n_units).sum(axis=1) * GRID_S
+        block_excess = excess[a // cells_per_block :][:blocks, None]
+        shape = np.clip(expected / block_excess, MIN_GAIN_SHAPE, None)
+        gain = rng.gamma(shape, 1.0 / shape)
+        block_gain = np.repeat(gain, cells_per_block, axis=0)
         counts = rng.poisson(rate * block_gain[: len(rate)] * GRID_S)
         cell, unit = np.nonzero(counts)
         n = counts[cell, unit]
