@@ -84,15 +84,12 @@ def test_windows_never_cross_trials():
     np.testing.assert_allclose(joined[10:], alone)
     # The first bin of a trial sees only itself (the rest of the window is zero counts).
     np.testing.assert_allclose(joined[10], bias + counts[10] @ weights[0])
-    big = StreamingWindowedLinear(rng.normal(size=(50, 40, 400)).astype(np.float32), np.zeros(400))
+    # Weights big enough for the sparse streaming path (only the fired units' rows are read).
+    wide = rng.normal(size=(50, 40, 400)).astype(np.float32)
+    streaming = StreamingWindowedLinear(wide, np.zeros(400))
     sparse_counts = rng.poisson(0.1, (60, 40)).astype(float)
-    batch = windowed_linear(
-        sparse_counts,
-        np.array([0, 60]),
-        big._per_unit.reshape(40, 50, 400).transpose(1, 0, 2),
-        np.zeros(400),
-    )
-    np.testing.assert_allclose([big.step(c) for c in sparse_counts], batch, atol=1e-3)
+    batch = windowed_linear(sparse_counts, np.array([0, 60]), wide, np.zeros(400))
+    np.testing.assert_allclose([streaming.step(c) for c in sparse_counts], batch, atol=1e-3)
 
 
 def test_mlp_torch_module_matches_numpy(toy, toy_decoders):
@@ -213,3 +210,13 @@ def test_missing_shipped_checkpoint_says_how_to_train(monkeypatch, tmp_path):
     monkeypatch.setattr(loading, "shipped_decoder_dir", lambda name: tmp_path / name)
     with pytest.raises(CheckpointError, match="jenkins train decoder"):
         load_decoder("ridge")
+
+
+@pytest.mark.parametrize("name", sorted(DECODERS))
+def test_shipped_decoders_load_and_refuse_other_unit_counts(name):
+    decoder = load_decoder(name, n_units=192)
+    assert decoder.card["training_data"]["embedded_default"] is True
+    assert decoder.card["command"].startswith("jenkins train decoder")
+    assert decoder.step(np.zeros(192)).shape == (2,)
+    with pytest.raises(CheckpointError, match="expects 192, given 150"):
+        load_decoder(name, n_units=150)
