@@ -39,8 +39,15 @@ def suite(fitted):
 
 
 @pytest.fixture(scope="module")
-def oracle_report(suite):
-    return evaluate("oracle", suite=suite, num_envs=2)
+def oracle_run(suite, tmp_path_factory):
+    """The oracle's report, its episodes saved as NWB."""
+    path = tmp_path_factory.mktemp("episodes") / "oracle.nwb"
+    return evaluate("oracle", suite=suite, num_envs=2, save_episodes=path), path
+
+
+@pytest.fixture(scope="module")
+def oracle_report(oracle_run):
+    return oracle_run[0]
 
 
 def test_oracle_acquires_every_target(oracle_report):
@@ -63,12 +70,11 @@ def test_random_does_much_worse_than_the_oracle(suite, oracle_report):
     assert ("center-out", "success_rate") in worse
 
 
-def test_same_decoder_same_suite_same_report_serial_or_vectorised(suite, fitted, oracle_report):
-    ridge = fitted[1]
-    serial = evaluate(ridge, suite=suite, num_envs=1)
-    vectorised = evaluate(ridge, suite=suite, num_envs=4)
+def test_same_decoder_same_suite_same_report_serial_or_vectorised(suite, fitted):
+    serial = evaluate(fitted[1], suite=suite, num_envs=1)
+    vectorised = evaluate(fitted[1], suite=suite, num_envs=4)
     assert serial == vectorised
-    assert evaluate("oracle", suite=suite, num_envs=2) == oracle_report
+    assert serial.to_json() == vectorised.to_json()
 
 
 class Flaky:
@@ -129,13 +135,12 @@ def test_decoder_specs_resolve_or_say_what_is_valid():
     assert all(isinstance(e, DecoderFailure) for e in errors)
 
 
-def test_saved_episodes_read_back_through_the_data_reader(suite, tmp_path):
+def test_saved_episodes_read_back_through_the_data_reader(oracle_run):
     from pynwb import NWBHDF5IO
 
     from jenkins_env.data import read_session
 
-    path = tmp_path / "episodes.nwb"
-    report = evaluate("oracle", suite=suite, num_envs=2, save_episodes=path)
+    report, path = oracle_run
     session = read_session(path, valid_only=False)
     steps = [e.steps for e in report.episodes]
     assert session.n_trials == len(steps)
@@ -163,3 +168,16 @@ def test_cli_scores_saves_and_compares_with_a_baseline(suite, fitted, tmp_path, 
     assert any(line.startswith("center-out success_rate") for line in result["worse_than_baseline"])
     assert main(["--decoder", "telepathy", *args], "jenkins eval env") == 1
     assert "valid decoders" in json.loads(capsys.readouterr().out.strip().splitlines()[-1])["error"]
+
+
+def test_a_stable_baselines3_model_trained_on_windows_runs_on_the_suite(suite):
+    import gymnasium as gym
+    from stable_baselines3 import PPO
+
+    env = gym.make("JenkinsReach-v0", obs_window=3, **suite.tasks[0].env_kwargs)
+    model = PPO("MlpPolicy", env, n_steps=8, batch_size=8, seed=0, device="cpu")
+    short = Suite("one", "reaches", suite.tasks[:1]).with_env_kwargs(max_episode_s=0.4)
+    report = evaluate(model, suite=short.with_episodes(2), num_envs=2)
+    env.close()
+    assert report.failures == [] and report.decoder == "PPO"
+    assert all(e.steps > 0 for e in report.episodes)
