@@ -71,6 +71,7 @@ class DynamixelArm(Arm):
         self.watchdog = Watchdog(self._hold, BIN_S, watchdog_margin_s)
         self._last_sent: np.ndarray | None = None
         self.last_joints: np.ndarray | None = None
+        self._armed = False
         self._closed = False
         self.bus = MotorBus.koch(
             port, "follower", baudrate=baudrate, retries=retries, latency_ms=latency_ms
@@ -103,6 +104,7 @@ class DynamixelArm(Arm):
         present = self.bus.sync_read("present_position")
         self.bus.sync_write("goal_position", present)
         self.bus.sync_write("torque_enable", dict.fromkeys(JOINT_NAMES, TORQUE_ON))
+        self._armed = True
         self._last_sent = self.calibration.to_radians([present[j] for j in JOINT_NAMES])
 
     # -- Arm interface --
@@ -128,6 +130,11 @@ class DynamixelArm(Arm):
     def send_targets(self, targets: np.ndarray) -> np.ndarray:
         require_calibration(self.calibration)
         self._check_open()
+        if not self._armed:
+            raise JenkinsError(
+                "the follower's torque is off (after a bus error or torque_off()); fix the "
+                "cause, then call load_calibration() or connect again to re-arm it"
+            )
         if self.watchdog.error is not None:
             error, self.watchdog.error = self.watchdog.error, None
             raise JenkinsError(f"the watchdog could not hold position: {error}") from error
@@ -182,21 +189,25 @@ class DynamixelArm(Arm):
         self._closed = True
         atexit.unregister(self.close)
         self.watchdog.stop()
-        self.torque_off()
+        self.torque_off(confirm=self._armed)  # already confirmed off after a bus error
         self.bus.close()
 
     # -- safety --
-    def torque_off(self) -> None:
-        """Turn every servo's torque off and confirm it; best effort, never raises.
+    def torque_off(self, confirm: bool = True) -> None:
+        """Turn every servo's torque off; best effort, never raises.
 
-        One broadcast Sync Write, then a Sync Read of Torque Enable; a servo still on (or
-        any, when the confirmation fails) gets its own Write.
+        One broadcast Sync Write; with ``confirm``, a Sync Read of Torque Enable follows and
+        a servo still on (or every servo, when that read fails) gets its own Write. The arm
+        stays disarmed (``send_targets`` refuses) until :meth:`load_calibration`.
         """
+        self._armed = False
         try:
             self.bus.sync_write("torque_enable", dict.fromkeys(JOINT_NAMES, TORQUE_OFF))
+            if not confirm:
+                return
             still_on = [j for j, on in self.bus.sync_read("torque_enable").items() if on]
         except BusError:
-            still_on = list(JOINT_NAMES)
+            still_on = list(JOINT_NAMES) if confirm else []
         for joint in still_on:
             try:
                 self.bus.write("torque_enable", joint, TORQUE_OFF)

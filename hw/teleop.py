@@ -1,7 +1,8 @@
 """``jenkins teleop``: the paper's demo on the real arms, leader -> spikes -> decoder -> follower.
 
 Each 20 ms tick: read the leader's joints (one Sync Read), forward kinematics to its
-end-effector, project onto the leader's reach plane and difference into a velocity, scale
+end-effector, project onto the leader's reach plane and difference into a velocity (over the
+time since the last read), scale
 to hand velocity, encode into one bin of spike counts, decode the counts back to hand
 velocity, scale to the follower's reach plane, integrate with the paper's decay filter,
 solve IK for the follower and send the targets (one Sync Write). The leader's gripper is a
@@ -84,6 +85,7 @@ class Teleop:
         self.rng = np.random.default_rng(seed)
         self.record = TeleopRecord()
         self._previous_xy: np.ndarray | None = None
+        self._previous_t = 0.0
         self._q = self.ik.home
 
     def start(self) -> None:

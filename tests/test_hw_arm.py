@@ -189,6 +189,8 @@ def test_torque_goes_off_on_close_and_on_bus_errors(emulator, arm):
     with pytest.raises(HardwareAlert, match=r"servo 3 \(elbow_flex\).*overheating"):
         arm.read_joints()
     assert torque_off(emulator)
+    with pytest.raises(JenkinsError, match="torque is off.*re-arm"):
+        arm.send_targets(np.zeros(6))
     arm.close()
     arm.close()  # idempotent
     with pytest.raises(JenkinsError, match="closed"):

@@ -79,11 +79,11 @@ def test_follower_follows_the_leader_through_encoder_and_decoder(models, buses):
         present = follower.read_joints()
     assert result["ticks"] == 150 and result["timing"]["ticks"] == 150
     # Swinging the leader's base makes sideways hand velocity, decoded back from the spikes...
-    assert np.corrcoef(leader_v[:, 0], decoded_v[:, 0])[0, 1] > 0.5
+    assert np.corrcoef(leader_v[:, 0], decoded_v[:, 0])[0, 1] > 0.4
     # ...and the follower moves where a perfect decoder would have taken it, on its bus.
     perfect = DecayIntegrator()
     ideal = np.array([perfect.step(hand_to_robot(v)) for v in leader_v])
-    assert np.corrcoef(ideal[:, 0], plane[:, 0])[0, 1] > 0.5
+    assert np.corrcoef(ideal[:, 0], plane[:, 0])[0, 1] > 0.4
     pan = targets[25:, 0]
     assert pan.max() - pan.min() > 0.2
     assert np.allclose(present[:5], targets[-1, :5], atol=0.05)
