@@ -88,15 +88,10 @@ def hand_series(nwb, path):
     position = None if behavior is None else behavior.data_interfaces.get("Position")
     hand = None if position is None else position.spatial_series.get("Hand")
     if hand is None:
-        missing = (
-            "processing/behavior"
-            if behavior is None
-            else "processing/behavior/Position"
-            if position is None
-            else "processing/behavior/Position/Hand"
-        )
+        missing = "behavior" if behavior is None else "Position" if position is None else "Hand"
         raise DataError(
-            f"{path} has no {missing}: the hand position is needed for velocity; {WHAT_TO_DO}"
+            f"{path} has no processing/behavior/Position/Hand (no {missing!r} there): the hand "
+            f"position is needed for velocity; {WHAT_TO_DO}"
         )
     return hand
 

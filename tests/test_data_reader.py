@@ -1,0 +1,179 @@
+"""The NWB reader against independent computations on small synthetic files."""
+
+from datetime import datetime, timezone
+
+import numpy as np
+import pytest
+from pynwb import NWBHDF5IO, NWBFile
+from pynwb.behavior import Position, SpatialSeries
+
+from jenkins_env.constants import BIN_S
+from jenkins_env.data import NO_EVENT, read_session, split_session
+from jenkins_env.errors import DataError
+
+
+def raw_parts(path):
+    """Spike times per unit, trials columns and Hand in metres, read independently."""
+    with NWBHDF5IO(str(path), mode="r") as io:
+        nwb = io.read()
+        spikes = [np.asarray(nwb.units["spike_times"][u]) for u in range(len(nwb.units))]
+        trials = {
+            name: np.asarray(nwb.trials[name].data[:])
+            for name in ("start_time", "stop_time", "discard_trial", "task_success")
+        }
+        hand = nwb.processing["behavior"]["Position"]["Hand"]
+        position = np.asarray(hand.data[:], dtype=float) * hand.conversion
+        timestamps = np.asarray(hand.timestamps[:])
+    return spikes, trials, position, timestamps
+
+
+def test_counts_match_an_independent_histogram(tiny_nwb):
+    session = read_session(tiny_nwb, valid_only=False)
+    spikes, trials, _, _ = raw_parts(tiny_nwb)
+    assert session.n_units == len(spikes) == 24
+    assert session.n_trials == len(trials["start_time"])
+    assert session.counts.dtype == np.int64
+    for k in range(session.n_trials):
+        start, stop = trials["start_time"][k], trials["stop_time"][k]
+        n = int(np.floor((stop - start) / BIN_S))
+        edges = start + np.arange(n + 1) * BIN_S
+        expected = np.stack([np.histogram(s, bins=edges)[0] for s in spikes], axis=1)
+        np.testing.assert_array_equal(session.counts[session.trial_slice(k)], expected)
+    assert session.counts.sum() > 1000
+
+
+def test_velocity_is_the_bin_mean_of_finite_differences(tiny_nwb):
+    session = read_session(tiny_nwb, valid_only=False)
+    _, trials, position, timestamps = raw_parts(tiny_nwb)
+    gradient = np.gradient(position, timestamps, axis=0)
+    for k in (0, 7, 21):
+        start = trials["start_time"][k]
+        for j in range(0, session.trial_starts[k + 1] - session.trial_starts[k], 9):
+            inside = (timestamps >= start + j * BIN_S) & (timestamps < start + (j + 1) * BIN_S)
+            row = session.trial_starts[k] + j
+            np.testing.assert_allclose(
+                session.velocity[row], gradient[inside].mean(axis=0), atol=1e-9
+            )
+            np.testing.assert_allclose(
+                session.position[row], position[inside].mean(axis=0), atol=1e-9
+            )
+    # Averaged central differences telescope to (end - start) / bin_s up to the edge samples.
+    speed = np.linalg.norm(session.velocity, axis=1)
+    assert 0.4 < np.percentile(speed, 99.5) < 1.2
+    assert np.abs(session.position).max() < 0.2
+
+
+def test_only_valid_trials_are_kept(tiny_nwb):
+    _, trials, _, _ = raw_parts(tiny_nwb)
+    valid = (trials["discard_trial"] == 0) & (trials["task_success"] == 1)
+    assert not valid.all(), "the generator should flag some trials"
+    session = read_session(tiny_nwb)
+    np.testing.assert_array_equal(session.trials.index, np.flatnonzero(valid))
+    assert session.trials.valid.all()
+    everything = read_session(tiny_nwb, valid_only=False)
+    np.testing.assert_array_equal(everything.trials.valid, valid)
+    assert everything.select(np.flatnonzero(valid)).fingerprint == session.fingerprint
+
+
+def test_trial_metadata_is_consistent(tiny_nwb):
+    session = read_session(tiny_nwb)
+    t = session.trials
+    length = np.diff(session.trial_starts)
+    assert np.all((0 < t.target_on_bin) & (t.target_on_bin < t.go_cue_bin))
+    assert np.all((t.go_cue_bin < t.move_onset_bin) & (t.move_onset_bin < length))
+    assert np.all((t.condition >= 1) & (t.condition <= 40))
+    distance = np.linalg.norm(t.target, axis=1)
+    assert np.all((distance > 0.095) & (distance < 0.155))
+    final = session.position[session.trial_starts[1:] - 1]
+    assert np.abs(final - t.target).max() < 0.002  # hand rests on the target (mm rounding)
+
+
+def test_select_and_split(tiny_nwb):
+    session = read_session(tiny_nwb)
+    picked = session.select([2, 0])
+    np.testing.assert_array_equal(
+        picked.counts,
+        np.concatenate(
+            [session.counts[session.trial_slice(2)], session.counts[session.trial_slice(0)]]
+        ),
+    )
+    np.testing.assert_array_equal(picked.trials.index, session.trials.index[[2, 0]])
+    parts = split_session(session)
+    n = session.n_trials
+    sizes = {name: part.n_trials for name, part in parts.items()}
+    assert sizes["test"] == sizes["val"] == round(0.1 * n)
+    assert sum(sizes.values()) == n
+    assert parts["train"].trials.start_time.max() < parts["val"].trials.start_time.min()
+    assert parts["val"].trials.start_time.max() < parts["test"].trials.start_time.min()
+
+
+def write_minimal(path, *, units=True, hand=True, n_trials=3, hand_unit="meters", conversion=1.0):
+    """A hand-made NWB file with only the required parts (no optional trial columns)."""
+    nwb = NWBFile(
+        session_description="minimal",
+        identifier="minimal",
+        session_start_time=datetime(2020, 1, 1, tzinfo=timezone.utc),
+    )
+    for k in range(n_trials):
+        nwb.add_trial(start_time=1.0 * k, stop_time=1.0 * k + 0.5)
+    if units:
+        nwb.add_unit(spike_times=[0.01, 0.03, 0.035, 1.21])
+        nwb.add_unit(spike_times=[0.499, 2.0])
+    if hand:
+        timestamps = np.arange(0, 3.0, 0.001)
+        metres = np.stack([0.1 * timestamps, np.zeros_like(timestamps)], axis=1)
+        module = nwb.create_processing_module(name="behavior", description="behaviour")
+        position = Position(name="Position")
+        position.add_spatial_series(
+            SpatialSeries(
+                name="Hand",
+                data=metres / conversion / {"meters": 1.0, "mm": 1e-3}[hand_unit],
+                timestamps=timestamps,
+                unit=hand_unit,
+                conversion=conversion,
+                reference_frame="origin",
+            )
+        )
+        module.add(position)
+    with NWBHDF5IO(str(path), mode="w") as io:
+        io.write(nwb)
+    return path
+
+
+@pytest.mark.parametrize(("unit", "conversion"), [("meters", 1.0), ("mm", 1.0), ("meters", 0.001)])
+def test_file_without_optional_columns(tmp_path, unit, conversion):
+    session = read_session(
+        write_minimal(tmp_path / "min.nwb", hand_unit=unit, conversion=conversion)
+    )
+    assert session.n_trials == 3 and session.n_units == 2
+    assert session.n_bins == 3 * 25
+    assert session.counts[:, 0].sum() == 4 and session.counts[:, 1].sum() == 2
+    assert (
+        session.counts[0, 0] == 1 and session.counts[1, 0] == 2
+    )  # 0.01 in bin 0; 0.03, 0.035 in bin 1
+    np.testing.assert_allclose(session.velocity[:, 0], 0.1, atol=1e-9)
+    np.testing.assert_allclose(
+        session.position[:, 0],
+        0.1 * (np.repeat([0, 1, 2], 25) + (np.tile(np.arange(25), 3) + 0.5) * BIN_S),
+        atol=1e-4,
+    )
+    t = session.trials
+    assert np.all(t.target_on_bin == NO_EVENT) and np.all(t.move_onset_bin == NO_EVENT)
+    assert np.all(t.condition == NO_EVENT) and t.valid.all()
+    np.testing.assert_allclose(t.target[:, 0], session.position[session.trial_starts[1:] - 1, 0])
+
+
+def test_bad_files_get_one_clear_error(tmp_path):
+    text = tmp_path / "notes.nwb"
+    text.write_text("not an HDF5 file")
+    cases = {
+        "not a readable NWB": text,
+        "no such file": tmp_path / "absent.nwb",
+        "no units table": write_minimal(tmp_path / "nounits.nwb", units=False),
+        "Position": write_minimal(tmp_path / "nohand.nwb", hand=False),
+        "empty or missing intervals/trials": write_minimal(tmp_path / "notrials.nwb", n_trials=0),
+    }
+    for needle, path in cases.items():
+        with pytest.raises(DataError, match=needle) as caught:
+            read_session(path)
+        assert "jenkins data synth" in str(caught.value)
