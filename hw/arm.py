@@ -130,14 +130,14 @@ class DynamixelArm(Arm):
     def send_targets(self, targets: np.ndarray) -> np.ndarray:
         require_calibration(self.calibration)
         self._check_open()
+        if self.watchdog.error is not None:
+            error, self.watchdog.error = self.watchdog.error, None
+            raise JenkinsError(f"the watchdog could not hold position: {error}") from error
         if not self._armed:
             raise JenkinsError(
                 "the follower's torque is off (after a bus error or torque_off()); fix the "
                 "cause, then call load_calibration() or connect again to re-arm it"
             )
-        if self.watchdog.error is not None:
-            error, self.watchdog.error = self.watchdog.error, None
-            raise JenkinsError(f"the watchdog could not hold position: {error}") from error
         sent = self.clip_targets(targets, self._last_sent)
         ticks = dict(zip(JOINT_NAMES, self.calibration.to_ticks(sent).tolist(), strict=True))
         self._guarded(lambda: self.bus.sync_write("goal_position", ticks))
