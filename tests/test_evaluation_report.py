@@ -76,6 +76,14 @@ def test_compare_refuses_a_different_suite():
         make_report().compare(make_report(suite="full-v0"))
 
 
+def test_compare_refuses_a_baseline_run_on_another_encoder():
+    analytic, transformer = make_report(), make_report()
+    analytic.encoders = {"center-out": "encoder/analytic"}
+    transformer.encoders = {"center-out": "encoder/transformer"}
+    with pytest.raises(JenkinsError, match="encoder"):
+        analytic.compare(transformer)
+
+
 def test_headline_is_episode_weighted(tmp_path):
     report = make_report()
     assert report.headline()["success_rate"] == pytest.approx(0.9)

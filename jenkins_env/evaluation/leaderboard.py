@@ -63,6 +63,19 @@ def markdown_table(rows: list[tuple[str, dict | str]], tasks: list[str]) -> str:
     return "\n".join(lines)
 
 
+def metric_definitions() -> str:
+    """The metric definitions of :mod:`jenkins_env.evaluation.metrics`, as markdown."""
+    from jenkins_env.evaluation import metrics
+
+    doc = metrics.__doc__
+    return (
+        "Metrics (from `jenkins_env.evaluation.metrics`; the cursor is the follower's end "
+        "effector in hand space, the radius the env's `target_window_m`, the hold its "
+        "`hold_s`; episodes a decoder error cut short count as failures in the success rate "
+        "and are left out of the other metrics):\n\n" + doc[doc.index("- **") :]
+    )
+
+
 def plot_reaches(traces, task, title: str, path: Path, radius_m: float) -> None:
     """The follower's hand-space path of every episode of ``task``, coloured by target."""
     import matplotlib
@@ -116,7 +129,7 @@ def run_leaderboard(
         suite = suite.with_episodes(episodes)
     first = suite.tasks[0]
     radius = EnvConfig.from_kwargs(**first.env_kwargs).target_window_m
-    rows, files, seconds = [], [], {}
+    rows, files, seconds, encoders = [], [], {}, {}
     for name in decoders:
         started = time.perf_counter()
         try:
@@ -126,6 +139,7 @@ def run_leaderboard(
             continue
         seconds[name] = time.perf_counter() - started
         rows.append((name, report.summary))
+        encoders.update(report.encoders)
         files.append(str(report.save(out / f"{name}.json")))
         headline = report.summary[first.name]
         title = f"{name}\n{suite.name} / {first.name}: " + (
@@ -141,9 +155,10 @@ def run_leaderboard(
         command += f" --episodes {episodes}"
     table = markdown_table(rows, [t.name for t in suite.tasks])
     episodes_note = ", ".join(f"{t.name}: {t.episodes} episodes" for t in suite.tasks)
+    ran_on = ", ".join(f"{task}: `{kind}`" for task, kind in encoders.items())
     text = (
-        f"Closed-loop leaderboard on `{suite.name}` ({episodes_note}); "
-        f"regenerate with\n\n```\n{command}\n```\n\n{table}"
+        f"Closed-loop leaderboard on `{suite.name}` ({episodes_note}; encoder {ran_on}); "
+        f"regenerate with\n\n```\n{command}\n```\n\n{table}\n{metric_definitions()}"
     )
     (out / "leaderboard.md").write_text(text)
     files.append(str(out / "leaderboard.md"))

@@ -87,7 +87,8 @@ class Report:
     """Scores of one decoder on one suite.
 
     ``summary[task][metric]`` holds the task-level numbers (see
-    :mod:`jenkins_env.evaluation.metrics` for the definitions); ``episodes`` every episode.
+    :mod:`jenkins_env.evaluation.metrics` for the definitions); ``episodes`` every episode;
+    ``encoders[task]`` the encoder that actually ran (its card's kind and source).
     Two reports are equal when their JSON is identical.
     """
 
@@ -96,6 +97,7 @@ class Report:
     package_version: str
     summary: dict[str, dict[str, float]]
     episodes: list[Episode]
+    encoders: dict[str, str] = field(default_factory=dict)
     format: int = REPORT_FORMAT
 
     @property
@@ -131,6 +133,11 @@ class Report:
                 f"{previous.suite_name!r} (or of a different version of it); "
                 "re-run the baseline on the same suite and episode count"
             )
+        if previous.encoders and self.encoders and previous.encoders != self.encoders:
+            raise JenkinsError(
+                f"the baseline ran on encoders {previous.encoders} but this run on "
+                f"{self.encoders}; re-run the baseline with the same encoder"
+            )
         worse = []
         for task, metrics in self.summary.items():
             for metric, current in metrics.items():
@@ -147,6 +154,7 @@ class Report:
                 "decoder": self.decoder,
                 "package_version": self.package_version,
                 "summary": self.summary,
+                "encoders": self.encoders,
                 "episodes": [e.__dict__ for e in self.episodes],
             }
         )
@@ -177,6 +185,7 @@ class Report:
             package_version=data["package_version"],
             summary={task: _floats(m) for task, m in data["summary"].items()},
             episodes=episodes,
+            encoders=data.get("encoders", {}),
         )
 
     @classmethod

@@ -198,6 +198,14 @@ def run_wave(envs, controller: Controller, recordings: list[Recording], options=
                     rec.done = True
 
 
+def describe_encoder(encoder) -> str:
+    """The encoder's card kind and the fingerprint of the data it was fitted on."""
+    card = getattr(encoder, "card", {}) or {}
+    fingerprint = (card.get("data") or {}).get("fingerprint", "")
+    kind = card.get("kind", type(encoder).__name__)
+    return f"{kind} (data {fingerprint[:12]})" if fingerprint else kind
+
+
 def make_envs(task: Task, num_envs: int):
     """The vector env of ``task`` with ``num_envs`` copies."""
     import gymnasium as gym
@@ -229,7 +237,7 @@ def run_suite(
     if num_envs < 1:
         raise ValueError(f"num_envs must be at least 1, got {num_envs}")
     controller = None
-    all_episodes, summaries, traces = [], {}, []
+    all_episodes, summaries, traces, encoders = [], {}, [], {}
     n_units = 0
     total = sum(t.episodes for t in suite.tasks)
     with tqdm(total=total, desc="episodes", unit="ep", disable=not progress) as bar:
@@ -238,6 +246,7 @@ def run_suite(
             try:
                 config = envs.unwrapped.config
                 n_units = envs.unwrapped.n_units
+                encoders[task.name] = describe_encoder(envs.unwrapped.encoder)
                 if controller is None:
                     controller = (
                         decoder
@@ -267,6 +276,7 @@ def run_suite(
         package_version=__version__,
         summary=summaries,
         episodes=all_episodes,
+        encoders=encoders,
     )
     return report, traces, n_units
 
