@@ -12,7 +12,6 @@ from pathlib import Path
 
 from jenkins_env.constants import BIN_S, DEFAULT_DECAY
 from jenkins_env.errors import unknown_name
-from jenkins_env.reach_plane import HAND_TARGET_RADIUS_M
 
 TASKS = ("center_out", "track")
 INTENTIONS = ("feedback", "open_loop")
@@ -37,7 +36,10 @@ class EnvConfig:
     max_episode_s: float = 4.0
     # centre-out task
     n_targets: int = 8
-    target_distance_m: float = HAND_TARGET_RADIUS_M
+    target_distance_m: float = 0.08
+    # 0.08 m, not reach_plane.HAND_TARGET_RADIUS_M (0.12): holding against the decay filter's
+    # leak takes a steady push of (1 - decay) * distance / dt (0.2 m/s here, 0.3 m/s at 0.12),
+    # and the encoders have seen such speeds only briefly, mid-reach.
     target_window_m: float = 0.02
     center_hold_s: float = 0.2
     delay_s: tuple[float, float] = (0.2, 0.4)

@@ -107,7 +107,7 @@ class ClosedLoop:
             self.config, np.linalg.norm(follower - status.goal), status.succeeded_now, action
         )
         reward = total_reward(terms)
-        terminated = bool(status.success and self.task.terminates_on_success)
+        terminated = bool(status.success and self.trial.terminates_on_success)
         truncated = bool(not terminated and self.n >= self.max_steps)
         info = self._advance(cursor, status, leader_before, terms)
         return self._intent.lookahead.copy(), reward, terminated, truncated, info

@@ -147,7 +147,7 @@ class JenkinsReachEnv(gym.Env):
     | ``action_limit`` | float | 1.5 | action bound (m/s) |
     | ``max_episode_s`` | float | 4.0 | truncation time (s) |
     | ``n_targets`` | int | 8 | target directions |
-    | ``target_distance_m`` | float | 0.08 | centre to target (hand m) |
+    | ``target_distance_m`` | float | 0.08 | centre to target (hand m); the hold against the leak needs ``(1 - decay) * distance / dt`` |
     | ``target_window_m`` | float | 0.02 | acceptance radius (hand m) |
     | ``center_hold_s`` | float | 0.2 | hold before the target appears |
     | ``delay_s`` | (float, float) | (0.2, 0.4) | range of the target-to-go-cue delay |

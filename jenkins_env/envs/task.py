@@ -49,6 +49,7 @@ class CenterOutTrial:
     hold_steps: int
     held_steps: int = 0
     success: bool = False
+    terminates_on_success = True
 
     def reference(self, reaction_time_s: float, movement_s: float) -> Path2D:
         """The intended reach: minimum jerk from the centre, one reaction time after the go cue."""
@@ -82,7 +83,6 @@ class CenterOutTask:
     """Targets at ``n_targets`` evenly spaced directions, ``target_distance_m`` from the centre."""
 
     phases = CENTER_OUT_PHASES
-    terminates_on_success = True
 
     def __init__(self, config: EnvConfig):
         self.config = config
@@ -213,6 +213,7 @@ class TrackTrial:
     tracked_steps: int = 0
     on_steps: int = 0
     success: bool = False
+    terminates_on_success = False
 
     def reference(self, reaction_time_s: float, movement_s: float) -> Path2D:
         """The path itself: a predictable target is pursued without reaction lag."""
@@ -248,7 +249,6 @@ class TrackTask:
     """Pursuit of a target moving on a circle (the paper's "drawing circles"), random start and sense."""
 
     phases = TRACK_PHASES
-    terminates_on_success = False
 
     def __init__(self, config: EnvConfig):
         self.config = config

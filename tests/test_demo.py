@@ -1,0 +1,48 @@
+"""`jenkins demo`: writes metrics.json, the .rrd recording and the PNG figure."""
+
+import json
+
+import numpy as np
+
+from jenkins_env import demo
+
+
+def _run(argv, capsys):
+    code = demo.main([*argv, "--encoder", "analytic", "--json"], prog="jenkins demo")
+    return code, json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+
+
+def test_demo_writes_metrics_recording_and_figure(tmp_path, capsys):
+    code, result = _run(["--out", str(tmp_path), "--seconds", "2"], capsys)
+    assert code == 0, result
+    for name in ("metrics.json", "demo.rrd", "demo.png"):
+        assert (tmp_path / name).stat().st_size > 0
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    assert set(metrics["segments"]) == {"center-out", "circle"}
+    for key in (
+        "velocity_r2_vs_leader",
+        "velocity_r2_vs_intended",
+        "tracking_rmse_m",
+        "success_rate",
+    ):
+        assert np.isfinite(metrics[key]), key
+    assert metrics["seconds"] == 4.0 and 0 <= metrics["tracking_rmse_m"] < 0.05
+    assert (tmp_path / "demo.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_demo_follows_a_csv_path_and_rejects_bad_files(tmp_path, capsys):
+    t = np.linspace(0, 1.0, 51)
+    rows = np.column_stack([t, 0.05 * np.sin(2 * np.pi * t), 0.05 * np.cos(2 * np.pi * t) - 0.05])
+    path = tmp_path / "path.csv"
+    np.savetxt(path, rows, delimiter=",", header="t,x,y", comments="")
+    code, result = _run(["--out", str(tmp_path / "out"), "--trajectory", str(path)], capsys)
+    assert code == 0 and list(result["segments"]) == ["path"]
+    assert result["seconds"] == 2.0  # a 1 s lead-in from the centre, then the path
+
+    (tmp_path / "cm.csv").write_text("0,0,0\n1,5,5\n")
+    code, result = _run(
+        ["--out", str(tmp_path / "bad"), "--trajectory", str(tmp_path / "cm.csv")], capsys
+    )
+    assert code == 1 and "metres, not centimetres" in result["error"]
+    code, result = _run(["--trajectory", "spiral"], capsys)
+    assert code == 1 and "center-out, circle, all or a CSV" in result["error"]
