@@ -3,7 +3,6 @@
 import json
 
 import pytest
-
 from jenkins_env.train import ppo
 
 
