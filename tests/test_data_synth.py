@@ -1,0 +1,117 @@
+"""The synthetic generator: NWB validity, determinism, statistics in the ranges Jenkins shows."""
+
+import json
+
+import numpy as np
+import pynwb
+import pytest
+
+from jenkins_env.data import default_session_path, read_session, synthesize_session
+from jenkins_env.data import writer as data_writer
+from jenkins_env.data.cli import main
+from jenkins_env.data.stats import session_stats
+from jenkins_env.data.synth import GENERATOR_VERSION
+
+
+@pytest.fixture(scope="module")
+def medium_stats(tmp_path_factory):
+    path = tmp_path_factory.mktemp("synth") / "medium.nwb"
+    synthesize_session(path, n_trials=320, n_units=96, seed=3)
+    return session_stats(read_session(path))
+
+
+def test_valid_nwb_in_the_000070_layout(tiny_nwb):
+    assert pynwb.validate(path=str(tiny_nwb)) == []
+    with pynwb.NWBHDF5IO(str(tiny_nwb), mode="r") as io:
+        nwb = io.read()
+        for column in ("x", "y", "z", "imp", "location", "filtering", "group", "group_name"):
+            assert column in nwb.electrodes.colnames
+        assert set(nwb.electrodes["location"][:]) == {"M1", "PMd"}
+        for column in ("electrodes", "electrode_group", "obs_intervals"):
+            assert column in nwb.units.colnames
+        for column in (
+            "discard_trial task_success target_presentation_time go_cue_time move_begins_time "
+            "move_ends_time reaction_time target_positions hit_target_position maze_condition "
+            "maze_num_targets maze_num_barriers trial_type trial_version correct_reach "
+            "novel_maze proto_trial barrier_info target_size"
+        ).split():
+            assert column in nwb.trials.colnames, column
+        series = nwb.processing["behavior"]["Position"].spatial_series
+        assert {"Hand", "Cursor", "Eye"} <= set(series)
+        assert series["Hand"].conversion == pytest.approx(0.001)
+
+
+def test_same_seed_same_fingerprint(tmp_path, tiny_nwb):
+    again = synthesize_session(tmp_path / "again.nwb", n_trials=40, n_units=24, seed=0)
+    other = synthesize_session(tmp_path / "other.nwb", n_trials=40, n_units=24, seed=1)
+    reference = read_session(tiny_nwb).fingerprint
+    assert read_session(again).fingerprint == reference
+    assert read_session(other).fingerprint != reference
+
+
+def test_statistics_are_in_the_jenkins_ranges(medium_stats):
+    s = medium_stats
+    assert 2.0 < s["mean_rate_hz"] < 6.0
+    assert 0.8 < s["rate_percentiles_hz"]["p50"] < 3.0
+    assert 4.0 < s["rate_percentiles_hz"]["p90"] < 14.0
+    assert 0.2 < s["fraction_units_under_1hz"] < 0.6
+    assert s["fraction_empty_bins"] > 0.85
+    assert 1.1 < s["fano_factor_hold"] < 1.5
+    assert 0.9 < s["fano_factor_movement"] < s["fano_factor_hold"]
+    assert 0.5 < s["peak_speed_m_s"] < 1.0
+    assert 0.2 < s["reaction_time_s"] < 0.5
+    assert 0.10 < s["reach_distance_m"] < 0.15
+    profile = np.array(s["speed_profile_m_s"]["mean_speed"])
+    onset = -s["speed_profile_m_s"]["first_bin_from_move_onset"]
+    assert profile[:onset].max() < 0.02 and profile.max() > 0.4  # still before onset, then a bell
+    assert 3 <= int(np.argmax(profile)) - onset <= 12
+
+
+def test_bad_config_is_refused(tmp_path):
+    with pytest.raises(ValueError, match="n_units"):
+        synthesize_session(tmp_path / "x.nwb", n_trials=5, n_units=0, seed=0)
+
+
+def test_default_session_is_cached(tmp_path, monkeypatch):
+    monkeypatch.setenv("JENKINS_ENV_CACHE", str(tmp_path))
+    monkeypatch.setattr(data_writer, "DEFAULT_TRIALS", 12)
+    monkeypatch.setattr(data_writer, "DEFAULT_UNITS", 6)
+    path = default_session_path(progress=False)
+    assert path.parent == tmp_path and f"v{GENERATOR_VERSION}_seed0" in path.name
+    written = path.stat().st_mtime_ns
+    assert default_session_path(progress=False) == path and path.stat().st_mtime_ns == written
+    assert read_session(path).n_units == 6
+    assert not list(tmp_path.glob("*.partial.nwb"))
+
+
+def last_json(capsys) -> dict:
+    return json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+
+
+def test_cli_synth_info_fetch(tmp_path, capsys, monkeypatch):
+    out = tmp_path / "cli.nwb"
+    assert (
+        main(
+            ["synth", "--out", str(out), "--trials", "20", "--units", "8", "--seed", "2", "--json"],
+            "jenkins data",
+        )
+        == 0
+    )
+    assert last_json(capsys)["n_units"] == 8
+    assert main(["info", str(out), "--json"], "jenkins data") == 0
+    info = last_json(capsys)
+    assert info["n_units"] == 8 and info["n_trials"] == 20
+    assert 0 < info["n_valid_trials"] <= 20 and info["n_bins"] > 20 * 50
+    for key in (
+        "duration_s",
+        "mean_rate_hz",
+        "fano_factor_hold",
+        "fraction_empty_bins",
+        "peak_speed_m_s",
+    ):
+        assert key in info
+    assert main(["info", str(tmp_path / "missing.nwb"), "--json"], "jenkins data") == 1
+    assert "no such file" in last_json(capsys)["error"]
+    monkeypatch.setitem(__import__("sys").modules, "dandi.download", None)
+    assert main(["fetch", "--json"], "jenkins data") != 0
+    assert "dandi" in last_json(capsys)["error"]
