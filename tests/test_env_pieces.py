@@ -130,3 +130,14 @@ def test_policies():
     first = RandomPolicy(seed=3).act(None, info)
     np.testing.assert_array_equal(first, RandomPolicy(seed=3).act(None, info))
     assert np.all(np.abs(first) <= 1.5)
+
+
+def test_feedback_absorbs_a_steady_offset_between_cursor_and_arm():
+    intention = _reach_intention("feedback")
+    sag = np.array([0.0, -0.004])  # the arm sits 4 mm below the cursor
+    cursor = DecayIntegrator(0.95, BIN_S)
+    position = cursor.reset()
+    for n in range(100):
+        step = intention.step(n * BIN_S, follower=position + sag, cursor=position)
+        position = cursor.step(step.intended_velocity)
+    np.testing.assert_allclose(position + sag, [0.0, 0.08], atol=1e-4)

@@ -44,20 +44,25 @@ class JenkinsReachEnv(gym.Env):
 
     **The simulated user.** The intention's reference is a minimum-jerk reach from the centre to
     the target, starting one ``reaction_time_s`` after the go cue and lasting ``movement_s``.
-    With ``intention="feedback"`` (default) the plan is re-made every step from the follower's
-    end-effector position (mapped into hand space) and rejoins the reference with time
-    constant ``feedback_tau_s``, so decoding errors the user sees get corrected. With
-    ``intention="open_loop"`` the plan is the reference, whatever the follower does (the
-    paper's leader-to-follower replay). Because the decay filter leaks toward the centre
+    With ``intention="feedback"`` (default) the user re-plans every step from the follower's
+    end-effector position (mapped into hand space) a movement that rejoins the reference with
+    time constant ``feedback_tau_s``, and asks the cursor to make that movement from where the
+    cursor is (planned cursor path ``p[t+k] = c[t] + plan[t+k] - f[t]``), so decoding errors
+    the user sees get corrected. (Planning the cursor *onto* the re-planned positions instead
+    would chase the arm's lag and gravity sag; moving it by the planned displacement lets the
+    cursor absorb a steady cursor-to-arm offset, like integral action.) With
+    ``intention="open_loop"`` the cursor path is the reference, whatever the follower does
+    (the paper's leader-to-follower replay). Because the decay filter leaks toward the centre
     (``c[t+1] = decay * c[t] + v[t] * dt``), the *intended velocity* is the command that puts
-    the filtered cursor on the plan: ``v[t] = (p[t+1] - decay * c[t]) / dt``, with ``c`` the
-    actual cursor (feedback) or the plan itself (open loop). Holding away from the centre
-    therefore needs a steady outward command, as with the paper's filter. The encoder sees
-    that velocity and the 39 planned ones after it (its 40-bin look-ahead). With ``decay = 1``
-    the intended velocity equals the leader's velocity from forward kinematics
+    the filtered cursor on its path: ``v[t] = (p[t+1] - decay * c[t]) / dt`` (open loop:
+    ``c = p``). Holding away from the centre therefore needs a steady outward command,
+    ``(1 - decay) * distance / dt``, as with the paper's filter. The encoder sees that
+    velocity and the 39 planned ones after it (its 40-bin look-ahead). With ``decay = 1`` the
+    intended velocity equals the leader's velocity from forward kinematics
     (``info["leader_velocity"]``, reported at any decay). The leader is driven, by IK, along
     the planned cursor path: it shows where a perfect decoder would put the follower.
-    Intended velocities are clipped to the action bounds.
+    Intended velocities are clipped to the action bounds. The cursor stays within the
+    follower's reach plane (``+-0.16`` m of hand space per axis).
 
     ## Action Space
     ``Box(-action_limit, action_limit, (2,), float32)``, default ``action_limit=1.5``: the
