@@ -175,33 +175,36 @@ def test_eval_command_reproduces_training_metrics(trained, tiny_nwb):
         assert scored["same_data_as_training"] is True
 
 
-def test_mismatched_checkpoint_is_refused(trained, tmp_path):
+@pytest.fixture(scope="module")
+def wide_nwb(tmp_path_factory):
+    """A session with another unit count than ``tiny_nwb`` (96 instead of 24)."""
     from jenkins_env.data import synthesize_session
+
+    return synthesize_session(
+        tmp_path_factory.mktemp("wide") / "wide.nwb", n_trials=12, n_units=96, seed=2
+    )
+
+
+def test_mismatched_checkpoint_is_refused(trained, wide_nwb, tmp_path):
     from jenkins_env.decoders.evaluate import main
 
     out, _ = trained
-    with pytest.raises(CheckpointError, match="n_units: the checkpoint expects 24, given 150"):
-        load_decoder(out / "mlp", n_units=150)
+    with pytest.raises(CheckpointError, match="n_units: the checkpoint expects 24, given 96"):
+        load_decoder(out / "mlp", n_units=96)
     with pytest.raises(CheckpointError, match="pass one folder"):
         load_decoder(out)
     with pytest.raises(CheckpointError, match="mlp, ridge, kalman"):
         load_decoder(tmp_path / "nowhere")
-    wide = synthesize_session(tmp_path / "wide.nwb", n_trials=12, n_units=150, seed=2)
-    error = _run(main, ["--nwb", str(wide), "--decoder", str(out / "ridge"), "--json"], code=1)
-    assert "expects 24, given 150" in error["error"]
+    error = _run(main, ["--nwb", str(wide_nwb), "--decoder", str(out / "ridge"), "--json"], code=1)
+    assert "expects 24, given 96" in error["error"]
 
 
-def test_same_command_trains_on_another_unit_count(tmp_path):
+def test_same_command_trains_on_another_unit_count(wide_nwb, tmp_path):
     from jenkins_env.train.decoder import main
 
-    from jenkins_env.data import synthesize_session
-
-    wide = synthesize_session(tmp_path / "wide.nwb", n_trials=12, n_units=150, seed=2)
-    result = _run(
-        main, ["--nwb", str(wide), "--out", str(tmp_path / "out"), "--epochs", "1", "--json"]
-    )
-    assert result["n_units"] == 150
-    assert load_decoder(tmp_path / "out" / "kalman", n_units=150).n_units == 150
+    argv = ["--nwb", str(wide_nwb), "--out", str(tmp_path / "out"), "--epochs", "1", "--json"]
+    assert _run(main, argv)["n_units"] == 96
+    assert load_decoder(tmp_path / "out" / "kalman", n_units=96).n_units == 96
 
 
 def test_missing_shipped_checkpoint_says_how_to_train(monkeypatch, tmp_path):

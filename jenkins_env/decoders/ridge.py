@@ -128,7 +128,7 @@ class _Moments:
             self.yy
             - 2 * np.einsum("fk,fk->k", w, self.xy)
             - 2 * b * self.y_sum
-            + np.einsum("fk,fg,gk->k", w, self.xx, w)
+            + ((self.xx @ w) * w).sum(0)
             + 2 * b * (self.x_sum @ w)
             + self.n * b * b
         )
