@@ -149,7 +149,7 @@ def _read_open(nwb, path: Path, bin_s: float, valid_only: bool) -> Session:
     if raw.ndim != 2 or raw.shape[1] < 2 or len(raw) != len(timestamps):
         raise DataError(f"{path}: Position/Hand must be (N, 2+) with N timestamps, got {raw.shape}")
     hand_m = _fill_gaps(raw[:, :2] * scale + float(hand.offset) * metres, timestamps)
-    velocity_samples = np.gradient(hand_m, timestamps, axis=0)
+    velocity_samples = np.gradient(hand_m, _spacing(timestamps), axis=0)
     position = _bin_mean(hand_m, timestamps, edges, inner)
     velocity = _bin_mean(velocity_samples, timestamps, edges, inner)
 
@@ -238,6 +238,14 @@ def _bin_spikes(spike_times_column, edges: np.ndarray, inner: np.ndarray) -> np.
             counts[:, u] = np.diff(np.searchsorted(times, edges, side="left"))[inner]
         unit = last
     return counts
+
+
+def _spacing(timestamps: np.ndarray):
+    """The sample spacing for ``np.gradient``: a scalar when sampling is uniform (faster)."""
+    steps = np.diff(timestamps)
+    if steps.size and np.ptp(steps) <= 1e-9 * max(abs(steps[0]), 1e-12):
+        return float(steps.mean())
+    return timestamps
 
 
 def _fill_gaps(samples: np.ndarray, timestamps: np.ndarray) -> np.ndarray:
