@@ -181,3 +181,18 @@ def test_a_stable_baselines3_model_trained_on_windows_runs_on_the_suite(suite):
     env.close()
     assert report.failures == [] and report.decoder == "PPO"
     assert all(e.steps > 0 for e in report.episodes)
+
+
+def test_generate_writes_a_session_the_reader_reads(fitted, tmp_path):
+    from jenkins_env.data import read_session
+    from jenkins_env.evaluation.generate import main
+
+    csv = tmp_path / "line.csv"
+    csv.write_text("t,x,y\n0,0,0\n0.3,0.05,0.02\n")
+    out = tmp_path / "line.nwb"
+    argv = ["--encoder", str(fitted[0]), "--trajectory", str(csv), "--seconds", "1.5"]
+    assert main([*argv, "--out", str(out), "--json"], "jenkins generate") == 0
+    session = read_session(out, valid_only=False)
+    assert session.n_trials == 1 and session.n_bins == 65 and session.n_units == 24
+    assert session.position[-1] == pytest.approx([0.05, 0.02], abs=0.01)  # 1 s lead-in + 0.3 s path
+    assert main([*argv[:2], "--trajectory", "spiral", "--out", str(out)], "jenkins generate") == 1
