@@ -2,7 +2,9 @@
 
 Latency is the median wall time of one ``step()`` (µs) on counts from the embedded
 session's test trials, resetting at each trial start. Training cost is one MLP epoch (the
-paper's batch 200) and one ridge / Kalman fit, in seconds per 1000 trials of that session.
+paper's batch 200), in seconds per 1000 trials of that session (it grows linearly with
+trials), and one ridge / Kalman fit on the same training trials (ridge is dominated by its
+fixed-size eigendecompositions, so it is reported as is, not per 1000 trials; not in --quick).
 """
 
 from __future__ import annotations
@@ -49,13 +51,20 @@ def run(ctx) -> dict:
     subset = train.select(np.arange(50 if ctx.quick else 200))
     arrays = (subset.counts, subset.velocity, subset.trial_starts)
     per_1000 = 1000 / subset.n_trials
+    warm = train.select(np.arange(3))
+    fit_mlp(warm.counts, warm.velocity, warm.trial_starts, MLPConfig(epochs=1))  # torch start-up
     begin = time.perf_counter()
     fit_mlp(*arrays, MLPConfig(epochs=1))
     result["mlp_epoch_s_per_1000_trials"] = (time.perf_counter() - begin) * per_1000
-    begin = time.perf_counter()
-    fit_ridge(*arrays)
-    result["ridge_fit_s_per_1000_trials"] = (time.perf_counter() - begin) * per_1000
+    result["mlp_train_samples_per_s_over_anchor"] = (
+        subset.n_bins / (result["mlp_epoch_s_per_1000_trials"] / per_1000) / ctx.anchor_steps_per_s
+    )
     begin = time.perf_counter()
     fit_kalman(subset.counts, subset.position, subset.velocity, subset.trial_starts)
-    result["kalman_fit_s_per_1000_trials"] = (time.perf_counter() - begin) * per_1000
+    result["kalman_fit_s"] = time.perf_counter() - begin
+    if not ctx.quick:
+        begin = time.perf_counter()
+        fit_ridge(*arrays)
+        result["ridge_fit_s"] = time.perf_counter() - begin
+    result["fit_trials"] = subset.n_trials
     return result
