@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 from pathlib import Path
 
@@ -68,7 +67,7 @@ def synth(args) -> int:
         n_trials=args.trials,
         n_units=args.units,
         seed=args.seed,
-        progress=not args.json and sys.stderr.isatty(),
+        progress=not args.json,
     )
     emit(
         {

@@ -367,7 +367,7 @@ def simulate(config: SynthConfig, progress=None) -> Synthetic:
     x = latent_state(conditions, trials, timestamps, hand)
     if progress is not None:
         progress.total = len(x)
-        progress.refresh()
+        progress.set_description("simulating spikes")
     spike_times, spike_index = simulate_spikes(
         rng, x, weights, mean_rates, trials, progress=progress
     )

@@ -49,9 +49,13 @@ def synthesize_session(
     path.parent.mkdir(parents=True, exist_ok=True)
     from tqdm import tqdm
 
-    with tqdm(desc="simulating spikes", unit="cell", disable=not progress, leave=False) as bar:
+    # disable=None: the bar shows on a terminal only, so logs stay clean.
+    with tqdm(
+        desc="behaviour", unit="cell", disable=None if progress else True, leave=False
+    ) as bar:
         synthetic = simulate(config, progress=bar)
-    write_nwb(path, synthetic)
+        bar.set_description("writing NWB")
+        write_nwb(path, synthetic)
     return path
 
 
