@@ -154,8 +154,8 @@ class Watchdog:
             if self._tripped.is_set() or time.perf_counter() - self._last_feed < self.timeout_s:
                 continue
             self._tripped.set()
-            self.trips += 1
             try:
                 self.on_trip()
             except Exception as exc:  # noqa: BLE001 - reported to the loop, never lost
                 self.error = exc
+            self.trips += 1

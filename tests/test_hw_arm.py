@@ -214,17 +214,21 @@ def test_vanishing_servo_mid_run_stops_the_arm_without_hanging(emulator, arm):
 def test_watchdog_holds_position_when_the_loop_stalls(emulator):
     calibration = simple_calibration("follower", [2047 - s for s in START])
     with DynamixelArm.connect(
-        emulator.port, calibration, max_step=1.0, latency_ms=LATENCY_MS
+        emulator.port, calibration, max_step=3.0, latency_ms=LATENCY_MS
     ) as arm:
-        arm.send_targets(np.full(6, 0.8))  # ~650 ticks away: the servos need ~0.1-0.2 s
-        time.sleep(0.1)  # the loop stalls past 20 ms + 30 ms margin
-        assert arm.watchdog.trips == 1
-        held = [emulator.servo(i).get("goal_position") for i in range(1, 7)]
-        assert all(h < 2047 + 650 for h in held)  # goal was pulled back to where it was
+        goal = 3047  # the calibrated limit, 1.53 rad away: the servos need 0.14-0.25 s
+        arm.send_targets(np.full(6, 3.0))
+        # The loop stalls: no tick for longer than 20 ms + the 30 ms margin.
+        assert wait_for(lambda: arm.watchdog.trips == 1, 1.0)
+
+        def held():
+            return [emulator.servo(i).get("goal_position") for i in range(1, 7)]
+
+        assert wait_for(lambda: all(2047 <= h < goal for h in held())), held()  # pulled back
         arm.tick()
         assert not arm.watchdog.tripped
-        sent = arm.send_targets(np.full(6, 0.8))  # the step limit counts from the hold
-        assert np.all(sent <= arm.calibration.to_radians(held) + 1.0 + 1e-9)
+        sent = arm.send_targets(np.full(6, 3.0))  # the step limit counts from the hold
+        assert np.all(sent <= arm.calibration.to_radians(held()) + 3.0 + 1e-9)
 
 
 def test_torque_goes_off_at_interpreter_exit(emulator, tmp_path):
