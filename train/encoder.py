@@ -20,6 +20,7 @@ import platform
 import sys
 import time
 from dataclasses import asdict, dataclass
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -139,8 +140,13 @@ def mix_in_samples(model, prev, ahead, fraction: float):
     return torch.where(replace, shifted, prev)
 
 
-def train_transformer(model_cfg, cfg: TrainConfig, train: TokenStream, val: TokenStream, log=None):
-    """Train; return ``(model, history, summary)`` with the best-validation weights loaded."""
+def train_transformer(
+    model_cfg, cfg: TrainConfig, train: TokenStream, val: TokenStream, log=None, on_best=None
+):
+    """Train; return ``(model, history, summary)`` with the best-validation weights loaded.
+
+    ``on_best(model, history)`` runs whenever the validation loss improves (e.g. to save).
+    """
     torch.manual_seed(cfg.seed)
     generator = torch.Generator().manual_seed(cfg.seed)
     device = torch.device(cfg.device)
@@ -204,6 +210,8 @@ def train_transformer(model_cfg, cfg: TrainConfig, train: TokenStream, val: Toke
         if metrics["loss"] < best:
             best = metrics["loss"]
             best_state = {k: v.detach().cpu().clone() for k, v in model.state_dict().items()}
+            if on_best:
+                on_best(model, history)
         if minutes >= cfg.max_minutes:
             break
     model.load_state_dict(best_state)
@@ -297,11 +305,12 @@ def main(argv: list[str], prog: str = "jenkins train encoder") -> int:
             "command": command_line(),
             "seed": args.seed,
         }
+        out = Path(args.out or "encoder_checkpoint")
         if args.model == "analytic":
             checkpoint, metrics = fit_analytic(splits, common)
         else:
-            checkpoint, metrics = fit_transformer(args, splits, common, log)
-        out = save_checkpoint(args.out or "encoder_checkpoint", checkpoint)
+            checkpoint, metrics = fit_transformer(args, splits, common, log, out)
+        save_checkpoint(out, checkpoint)
     except (JenkinsError, ValueError, FileNotFoundError) as exc:
         return fail(str(exc), args.json)
     emit({"checkpoint": str(out), "kind": checkpoint.kind, **metrics}, args.json)
@@ -326,7 +335,7 @@ def fit_analytic(splits, common: dict):
     return encoder.to_checkpoint(), val_metrics
 
 
-def fit_transformer(args, splits, common: dict, log):
+def fit_transformer(args, splits, common: dict, log, out):
     model_cfg = TransformerConfig(
         n_units=common["n_units"],
         d_model=args.d_model,
@@ -346,7 +355,12 @@ def fit_transformer(args, splits, common: dict, log):
     )
     train = TokenStream.from_arrays(splits["train"].counts, splits["train"].velocity)
     val = TokenStream.from_arrays(splits["val"].counts, splits["val"].velocity)
-    model, history, summary = train_transformer(model_cfg, cfg, train, val, log)
+
+    def save_progress(model, history):  # a usable checkpoint even if training is cut short
+        card = transformer_card(model, cfg, common, {"in_progress": True, "history": history}, {})
+        save_checkpoint(out, Checkpoint(card=card, weights=dict(model.state_dict())))
+
+    model, history, summary = train_transformer(model_cfg, cfg, train, val, log, save_progress)
     final = evaluate(model, val, "cpu")
     metrics = {
         "val_loss": final["loss"],
@@ -354,7 +368,13 @@ def fit_transformer(args, splits, common: dict, log):
         "val_accuracy": final["accuracy"],
         "val_accuracy_per_class": final["accuracy_per_class"],
     }
-    card = {
+    card = transformer_card(model, cfg, common, {**summary, "history": history}, metrics)
+    return Checkpoint(card=card, weights=dict(model.state_dict())), {**metrics, "training": summary}
+
+
+def transformer_card(model, cfg: TrainConfig, common: dict, training: dict, metrics: dict) -> dict:
+    model_cfg = model.cfg
+    return {
         "kind": "encoder/transformer",
         **common,
         "lookahead_bins": model_cfg.lookahead,
@@ -366,12 +386,9 @@ def fit_transformer(args, splits, common: dict, log):
         "temperature": 1.0,
         "training": {
             **asdict(cfg),
-            **summary,
+            **training,
             "machine": machine_description(cfg.device),
             "budget": MACHINE_NOTE,
-            "history": history,
         },
         "metrics": metrics,
     }
-    weights = dict(model.state_dict())
-    return Checkpoint(card=card, weights=weights), {**metrics, "training": summary}
