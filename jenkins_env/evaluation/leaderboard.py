@@ -134,8 +134,9 @@ def run_leaderboard(
         started = time.perf_counter()
         try:
             report, traces, _ = run_suite(name, suite, num_envs=num_envs, progress=progress)
-        except JenkinsError as error:
-            rows.append((name, str(error).split(";")[0]))
+        except JenkinsError as error:  # e.g. a baseline whose model is not shipped
+            reason = str(error).split(";")[0].replace(f"{Path.cwd()}/", "")
+            rows.append((name, reason))
             continue
         seconds[name] = time.perf_counter() - started
         rows.append((name, report.summary))
