@@ -58,6 +58,7 @@ def test_statistics_are_in_the_jenkins_ranges(medium_stats):
     assert s["fraction_empty_bins"] > 0.85
     assert 1.1 < s["fano_factor_hold"] < 1.5
     assert 0.9 < s["fano_factor_movement"] < s["fano_factor_hold"]
+    assert 0.06 <= s["neural_lead_s"] <= 0.14
     assert 0.5 < s["peak_speed_m_s"] < 1.0
     assert 0.2 < s["reaction_time_s"] < 0.5
     assert 0.10 < s["reach_distance_m"] < 0.15

@@ -7,6 +7,9 @@
   across-trial variance and mean of the window count; the factor is sum(variance) / sum(mean)
   (a mean-weighted average of var/mean). "Hold" windows end 0, 100 and 200 ms before target
   onset; "movement" windows start 100, 200 and 300 ms after movement onset (around peak speed).
+* Lead: the lag (s) at which a linear read-out of the counts ``lag`` earlier best fits the
+  hand velocity (in-sample R² of least squares over 0-200 ms lags); Jenkins units lead the
+  hand by about 100 ms.
 * Kinematics: the peak hand speed of each trial (median over trials, m/s), the mean speed
   profile aligned to movement onset, the reaction time (go cue to movement onset, s) and the
   reach distance (start to target, m).
@@ -17,12 +20,14 @@ from __future__ import annotations
 import numpy as np
 
 from jenkins_env.data.session import NO_EVENT, Session
+from jenkins_env.metrics import r2_score
 
 FANO_WINDOW_BINS = 5
 MIN_TRIALS_PER_CONDITION = 4
 HOLD_OFFSETS = (-15, -10, -5)
 MOVEMENT_OFFSETS = (5, 10, 15)
 PROFILE_BINS = (-5, 30)
+LEAD_MAX_ROWS = 20000
 
 
 def unit_rates_hz(session: Session) -> np.ndarray:
@@ -75,6 +80,23 @@ def speed_profile(session: Session) -> np.ndarray:
     return np.where(n > 0, total / np.maximum(n, 1), np.nan)
 
 
+def neural_lead_s(session: Session, max_lag_bins: int = 10) -> float:
+    """Lag (s) of counts before velocity that a linear read-out fits best (see module doc)."""
+    counts = session.counts.astype(float)
+    bin_in_trial = np.arange(session.n_bins) - np.repeat(
+        session.trial_starts[:-1], np.diff(session.trial_starts)
+    )
+    scores = []
+    for lag in range(max_lag_bins + 1):
+        rows = np.flatnonzero(bin_in_trial >= lag)
+        rows = rows[:: max(1, len(rows) // LEAD_MAX_ROWS)]
+        x = np.column_stack([counts[rows - lag], np.ones(len(rows))])
+        y = session.velocity[rows]
+        coef = np.linalg.solve(x.T @ x + 1e-6 * np.eye(x.shape[1]), x.T @ y)
+        scores.append(r2_score(y, x @ coef))
+    return float(np.argmax(scores) * session.bin_s)
+
+
 def session_stats(session: Session) -> dict:
     """The statistics above as a flat JSON-ready dict."""
     rates = unit_rates_hz(session)
@@ -103,6 +125,7 @@ def session_stats(session: Session) -> dict:
         "fraction_empty_bins": float((session.counts == 0).mean()),
         "fano_factor_hold": fano_factor(session, trials.target_on_bin, HOLD_OFFSETS),
         "fano_factor_movement": fano_factor(session, trials.move_onset_bin, MOVEMENT_OFFSETS),
+        "neural_lead_s": neural_lead_s(session),
         "peak_speed_m_s": float(np.median(peaks)) if peaks.size else float("nan"),
         "reaction_time_s": float(np.median(reaction)) if reaction.size else float("nan"),
         "reach_distance_m": float(np.median(distance)) if distance.size else float("nan"),
