@@ -205,7 +205,7 @@ def main(argv: list[str], prog: str) -> int:
             if arm is not None:
                 arm.close()
     result |= {"leader": args.leader, "follower": args.follower}
-    result |= {"encoder": args.encoder, "decoder": args.decoder}
+    result |= {"encoder": encoder.card.get("kind"), "decoder": decoder.card.get("kind")}
     emit(result, args.json)
     return 0
 
