@@ -19,8 +19,9 @@ The model (all times in s, positions in m, velocities in m/s):
 * **Flags.** About 4 % of trials are discarded (``discard_trial``) and 4 % failed
   (``task_success == 0``), as in real sessions.
 
-Everything is drawn from one ``numpy.random.Generator`` seeded by ``SynthConfig.seed``, so a
-config gives the same arrays on every machine.
+Everything is drawn from ``numpy.random.Generator`` streams spawned from ``SynthConfig.seed``
+(one per part: conditions, trials, behaviour, units, spikes), so a config gives the same
+arrays with the same numpy, and the units of a seed do not depend on the trial count.
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-GENERATOR_VERSION = 1
+GENERATOR_VERSION = 2
 """Bumped whenever the model changes what a seed produces (names the cached default file)."""
 
 BEHAVIOUR_HZ = 1000.0
@@ -45,13 +46,13 @@ GAIN_BLOCK_S = 0.1
 """Duration over which one gamma gain multiplies a unit's rate (s)."""
 
 FANO_EXCESS_REST = 0.35
-FANO_EXCESS_MOVING = 0.02
+FANO_EXCESS_MOVING = 0.01
 """Fano factor minus one of a 100 ms count outside and during movement."""
 
 MIN_GAIN_SHAPE = 0.5
 """Smallest gamma shape, so near-silent blocks do not get extreme gains."""
 
-SPEED_JITTER = 0.03
+SPEED_JITTER = 0.02
 N_DIRECTIONS = 8
 KINDS = ("straight", "curved", "via_point")
 N_CONDITIONS = N_DIRECTIONS * (1 + 2 + 2)
@@ -357,19 +358,21 @@ def simulate_spikes(
 
 def simulate(config: SynthConfig, progress=None) -> Synthetic:
     """Run the whole model for ``config``; ``progress`` is an optional tqdm over grid cells."""
-    rng = np.random.default_rng(config.seed)
-    conditions = make_conditions(rng)
-    trials = plan_trials(rng, config.n_trials, conditions)
-    timestamps, hand, cursor, eye = simulate_behaviour(conditions, trials, rng)
+    # One independent stream per part, so e.g. the units do not change with the trial count.
+    streams = [np.random.default_rng(s) for s in np.random.SeedSequence(config.seed).spawn(5)]
+    conditions = make_conditions(streams[0])
+    trials = plan_trials(streams[1], config.n_trials, conditions)
+    timestamps, hand, cursor, eye = simulate_behaviour(conditions, trials, streams[2])
     area = (np.arange(config.n_units) >= config.n_units // 2).astype(int)
-    mean_rates = rng.lognormal(np.log(1.5), 1.2, config.n_units)
-    weights = unit_weights(rng, config.n_units, area)
+    units_rng = streams[3]
+    mean_rates = units_rng.lognormal(np.log(1.5), 1.2, config.n_units)
+    weights = unit_weights(units_rng, config.n_units, area)
     x = latent_state(conditions, trials, timestamps, hand)
     if progress is not None:
         progress.total = len(x)
         progress.set_description("simulating spikes")
     spike_times, spike_index = simulate_spikes(
-        rng, x, weights, mean_rates, trials, progress=progress
+        streams[4], x, weights, mean_rates, trials, progress=progress
     )
     return Synthetic(
         config=config,
