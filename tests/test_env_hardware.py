@@ -9,10 +9,9 @@ pytest.importorskip("dynamixel_sdk")
 
 
 def _calibration(tmp_path, arm):
+    from jenkins_env.constants import JOINT_NAMES
     from jenkins_env.hw.calibration import Calibration, JointCalibration
     from jenkins_env.hw.control_table import ARM_MODELS, SERVO_IDS
-
-    from jenkins_env.constants import JOINT_NAMES
 
     joints = tuple(
         JointCalibration(j, SERVO_IDS[j], m, 0, 1047, 3047)

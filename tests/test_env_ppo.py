@@ -3,6 +3,7 @@
 import json
 
 import pytest
+
 from jenkins_env.train import ppo
 
 
