@@ -41,10 +41,9 @@ class _StageTimer:
 
 def _calibration(arm: str):
     """What calibrating a fresh emulated arm gives: homing 0, +-1000 ticks about mid-range."""
+    from jenkins_env.constants import JOINT_NAMES
     from jenkins_env.hw.calibration import Calibration, JointCalibration, model_mid_range
     from jenkins_env.hw.control_table import ARM_MODELS, SERVO_IDS
-
-    from jenkins_env.constants import JOINT_NAMES
 
     mids = model_mid_range(arm)
     return Calibration(
@@ -69,6 +68,7 @@ def _models():
 
 def run(ctx) -> dict:
     import torch
+
     from jenkins_env.hw.arm import DynamixelArm
     from jenkins_env.hw.leader import LeaderArm
     from jenkins_env.hw.teleop import Teleop

@@ -24,6 +24,9 @@ from dataclasses import dataclass
 
 import dynamixel_sdk as sdk
 import serial
+
+from jenkins_env.constants import JOINT_NAMES
+from jenkins_env.errors import JenkinsError
 from jenkins_env.hw.control_table import (
     BAUD_RATE_VALUES,
     DEFAULT_BAUDRATE,
@@ -35,9 +38,6 @@ from jenkins_env.hw.control_table import (
     register,
 )
 from jenkins_env.hw.protocol import ERR_ALERT_BIT, ERR_CRC, describe_error
-
-from jenkins_env.constants import JOINT_NAMES
-from jenkins_env.errors import JenkinsError
 
 HARDWARE_ERROR_BITS: dict[int, str] = {
     0: "input voltage out of range",

@@ -23,6 +23,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+from jenkins_env.cli_output import add_json_flag, emit, fail
+from jenkins_env.constants import JOINT_NAMES
+from jenkins_env.errors import JenkinsError
 from jenkins_env.hw.bus import DEFAULT_LATENCY_MS, BusError, MotorBus
 from jenkins_env.hw.control_table import (
     ARM_MODELS,
@@ -35,10 +39,6 @@ from jenkins_env.hw.control_table import (
     TORQUE_OFF,
     arm_models,
 )
-
-from jenkins_env.cli_output import add_json_flag, emit, fail
-from jenkins_env.constants import JOINT_NAMES
-from jenkins_env.errors import JenkinsError
 from jenkins_env.resources import cache_dir
 
 FORMAT = "jenkins-env koch calibration"

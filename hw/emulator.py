@@ -27,6 +27,8 @@ from collections import deque
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 
+from jenkins_env.cli_output import add_json_flag, emit
+from jenkins_env.constants import JOINT_NAMES
 from jenkins_env.hw import protocol as p
 from jenkins_env.hw.control_table import (
     BAUD_RATE_VALUES,
@@ -42,9 +44,6 @@ from jenkins_env.hw.control_table import (
     arm_models,
     register,
 )
-
-from jenkins_env.cli_output import add_json_flag, emit
-from jenkins_env.constants import JOINT_NAMES
 
 INTER_BYTE_TIMEOUT_S = 0.05
 """A partial packet older than this is dropped, like a servo's receive timeout."""

@@ -6,6 +6,8 @@ import atexit
 from pathlib import Path
 
 import numpy as np
+
+from jenkins_env.constants import JOINT_NAMES
 from jenkins_env.hw.bus import DEFAULT_LATENCY_MS, MotorBus
 from jenkins_env.hw.calibration import (
     Calibration,
@@ -13,8 +15,6 @@ from jenkins_env.hw.calibration import (
     load_calibration,
 )
 from jenkins_env.hw.control_table import DEFAULT_BAUDRATE
-
-from jenkins_env.constants import JOINT_NAMES
 
 
 class LeaderArm:

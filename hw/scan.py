@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from jenkins_env.cli_output import add_json_flag, emit, fail
+from jenkins_env.constants import JOINT_NAMES
 from jenkins_env.hw.bus import BusError, MotorBus
 from jenkins_env.hw.control_table import (
     ARM_MODELS,
@@ -12,9 +14,6 @@ from jenkins_env.hw.control_table import (
     SERVO_IDS,
     model_name,
 )
-
-from jenkins_env.cli_output import add_json_flag, emit, fail
-from jenkins_env.constants import JOINT_NAMES
 
 
 def identify_arm(found: dict[int, int]) -> str | None:

@@ -20,11 +20,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from jenkins_env.hw.arm import DynamixelArm
-from jenkins_env.hw.bus import DEFAULT_LATENCY_MS
-from jenkins_env.hw.calibration import default_calibration_path
-from jenkins_env.hw.control_table import DEFAULT_BAUDRATE
-from jenkins_env.hw.leader import LeaderArm
 from tqdm import tqdm
 
 from jenkins_env.arm import Arm
@@ -32,6 +27,11 @@ from jenkins_env.cli_output import add_json_flag, emit, fail
 from jenkins_env.constants import BIN_S, DEFAULT_DECAY, LOOKAHEAD_BINS
 from jenkins_env.errors import JenkinsError
 from jenkins_env.filters import DecayIntegrator
+from jenkins_env.hw.arm import DynamixelArm
+from jenkins_env.hw.bus import DEFAULT_LATENCY_MS
+from jenkins_env.hw.calibration import default_calibration_path
+from jenkins_env.hw.control_table import DEFAULT_BAUDRATE
+from jenkins_env.hw.leader import LeaderArm
 from jenkins_env.metrics import r2_score
 
 

@@ -40,7 +40,9 @@ class Checkpoint:
 def command_line() -> str:
     """The command that is running, as a user would type it (for the card)."""
     program = Path(sys.argv[0]).name
-    return shlex.join(["jenkins" if program in ("jenkins", "__main__.py") else program, *sys.argv[1:]])
+    return shlex.join(
+        ["jenkins" if program in ("jenkins", "__main__.py") else program, *sys.argv[1:]]
+    )
 
 
 def save_checkpoint(directory, checkpoint: Checkpoint) -> Path:
@@ -50,7 +52,9 @@ def save_checkpoint(directory, checkpoint: Checkpoint) -> Path:
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     card = {"format": CARD_FORMAT, "package_version": __version__, **checkpoint.card}
-    torch.save({name: t.detach().cpu() for name, t in checkpoint.weights.items()}, directory / WEIGHTS_FILE)
+    torch.save(
+        {name: t.detach().cpu() for name, t in checkpoint.weights.items()}, directory / WEIGHTS_FILE
+    )
     (directory / CARD_FILE).write_text(json.dumps(card, indent=2, sort_keys=True) + "\n")
     return directory
 
@@ -72,7 +76,9 @@ def load_checkpoint(directory, *, kind: str | None = None, **expected) -> Checkp
     try:
         card = json.loads(card_path.read_text())
     except json.JSONDecodeError as exc:
-        raise CheckpointError(f"{card_path} is not valid JSON ({exc}); re-train or restore the file") from exc
+        raise CheckpointError(
+            f"{card_path} is not valid JSON ({exc}); re-train or restore the file"
+        ) from exc
     if not isinstance(card, dict) or "kind" not in card:
         raise CheckpointError(f"{card_path} has no 'kind'; it was not written by jenkins-env")
     if kind is not None and card["kind"] != kind and not card["kind"].startswith(kind + "/"):
@@ -81,7 +87,9 @@ def load_checkpoint(directory, *, kind: str | None = None, **expected) -> Checkp
     try:
         weights = torch.load(weights_path, map_location="cpu", weights_only=True)
     except Exception as exc:  # torch raises several types for a damaged file
-        raise CheckpointError(f"{weights_path} cannot be read ({exc}); re-train or restore it") from exc
+        raise CheckpointError(
+            f"{weights_path} cannot be read ({exc}); re-train or restore it"
+        ) from exc
     return Checkpoint(card=card, weights=weights)
 
 
@@ -92,7 +100,11 @@ def check_card(card: dict[str, Any], *, where: str = "checkpoint", **expected) -
         if value is None:
             continue
         have = card.get(key)
-        same = abs(have - value) < 1e-9 if isinstance(value, float) and isinstance(have, (int, float)) else have == value
+        same = (
+            abs(have - value) < 1e-9
+            if isinstance(value, float) and isinstance(have, (int, float))
+            else have == value
+        )
         if not same:
             problems.append(f"{key}: the checkpoint expects {have!r}, given {value!r}")
     if problems:

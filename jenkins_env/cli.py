@@ -14,20 +14,52 @@ import sys
 # (words, module, one-line help). The longest matching word sequence wins.
 COMMANDS: tuple[tuple[tuple[str, ...], str, str], ...] = (
     (("demo",), "jenkins_env.demo", "run the paper's loop headless on the shipped models"),
-    (("data",), "jenkins_env.data.cli", "synthesise, inspect or fetch NWB sessions (synth, info, fetch)"),
+    (
+        ("data",),
+        "jenkins_env.data.cli",
+        "synthesise, inspect or fetch NWB sessions (synth, info, fetch)",
+    ),
     (("train", "decoder"), "jenkins_env.train.decoder", "train the MLP, ridge and Kalman decoders"),
     (("train", "encoder"), "jenkins_env.train.encoder", "train the transformer encoder"),
     (("train", "ppo"), "jenkins_env.train.ppo", "train a stable-baselines3 PPO agent on the env"),
-    (("eval", "decoder"), "jenkins_env.decoders.evaluate", "score a decoder checkpoint on held-out data"),
-    (("eval", "encoder"), "jenkins_env.encoders.evaluate", "measure the encoder's stability and fidelity"),
+    (
+        ("eval", "decoder"),
+        "jenkins_env.decoders.evaluate",
+        "score a decoder checkpoint on held-out data",
+    ),
+    (
+        ("eval", "encoder"),
+        "jenkins_env.encoders.evaluate",
+        "measure the encoder's stability and fidelity",
+    ),
     (("eval", "env"), "jenkins_env.evaluation.cli", "score a decoder on the closed-loop suite"),
-    (("generate",), "jenkins_env.evaluation.generate", "write a synthetic session for a trajectory as NWB"),
-    (("export-onnx",), "jenkins_env.onnx_export", "export the streaming encoder and decoder to ONNX"),
-    (("console",), "jenkins_env.console.server", "serve the web console (joystick -> spikes in the browser)"),
-    (("teleop",), "jenkins_env.hw.teleop", "leader arm -> encoder -> decoder -> follower arm at 50 Hz"),
+    (
+        ("generate",),
+        "jenkins_env.evaluation.generate",
+        "write a synthetic session for a trajectory as NWB",
+    ),
+    (
+        ("export-onnx",),
+        "jenkins_env.onnx_export",
+        "export the streaming encoder and decoder to ONNX",
+    ),
+    (
+        ("console",),
+        "jenkins_env.console.server",
+        "serve the web console (joystick -> spikes in the browser)",
+    ),
+    (
+        ("teleop",),
+        "jenkins_env.hw.teleop",
+        "leader arm -> encoder -> decoder -> follower arm at 50 Hz",
+    ),
     (("calibrate",), "jenkins_env.hw.calibration", "calibrate a Koch arm and write its JSON file"),
     (("hw", "scan"), "jenkins_env.hw.scan", "list the servo IDs and models found on a port"),
-    (("hw", "emulate"), "jenkins_env.hw.emulator", "run the Dynamixel bus emulator on a pseudo-terminal"),
+    (
+        ("hw", "emulate"),
+        "jenkins_env.hw.emulator",
+        "run the Dynamixel bus emulator on a pseudo-terminal",
+    ),
 )
 
 

@@ -49,7 +49,7 @@ def check_timing(model_timestep_s: float, substeps: int = PHYSICS_SUBSTEPS) -> N
     if abs(model_timestep_s - PHYSICS_TIMESTEP_S) > 1e-12:
         raise ValueError(
             f"MuJoCo timestep is {model_timestep_s} s but jenkins-env needs {PHYSICS_TIMESTEP_S} s; "
-            "set <option timestep=\"0.002\"/> in the scene file"
+            'set <option timestep="0.002"/> in the scene file'
         )
     if abs(model_timestep_s * substeps - BIN_S) > 1e-12:
         raise ValueError(

@@ -26,7 +26,9 @@ class DecayIntegrator:
 
     def reset(self, position=None) -> np.ndarray:
         """Set the position (default: the origin) and return a copy of it."""
-        self.position = np.zeros_like(self.position) if position is None else np.array(position, dtype=float)
+        self.position = (
+            np.zeros_like(self.position) if position is None else np.array(position, dtype=float)
+        )
         return self.position.copy()
 
     def step(self, velocity) -> np.ndarray:

@@ -30,5 +30,7 @@ def test_every_command_module_imports():
 
 
 def test_console_script_runs():
-    out = subprocess.run([sys.executable, "-m", "jenkins_env.cli", "--version"], capture_output=True, text=True)
+    out = subprocess.run(
+        [sys.executable, "-m", "jenkins_env.cli", "--version"], capture_output=True, text=True
+    )
     assert out.returncode == 0 and out.stdout.strip()

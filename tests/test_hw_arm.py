@@ -8,6 +8,10 @@ import time
 
 import numpy as np
 import pytest
+
+from jenkins_env.arm import Arm
+from jenkins_env.constants import JOINT_NAMES
+from jenkins_env.errors import JenkinsError
 from jenkins_env.hw.arm import DynamixelArm
 from jenkins_env.hw.bus import HardwareAlert, ServoNoReply
 from jenkins_env.hw.calibration import (
@@ -21,10 +25,6 @@ from jenkins_env.hw.control_table import ARM_MODELS, CURRENT_POSITION_MODE, SERV
 from jenkins_env.hw.emulator import BusEmulator, sine_motion
 from jenkins_env.hw.leader import LeaderArm
 from jenkins_env.hw.safety import NotCalibratedError
-
-from jenkins_env.arm import Arm
-from jenkins_env.constants import JOINT_NAMES
-from jenkins_env.errors import JenkinsError
 from jenkins_env.kinematics import joint_limits
 
 START = [1000, 1500, 2000, 2500, 3000, 3500]

@@ -5,6 +5,7 @@ import threading
 import time
 
 import pytest
+
 from jenkins_env.hw import protocol as p
 from jenkins_env.hw.bus import (
     BusError,

@@ -6,9 +6,8 @@ import signal
 import subprocess
 import sys
 
-from jenkins_env.hw.calibration import load_calibration
-
 from jenkins_env.cli import main as jenkins
+from jenkins_env.hw.calibration import load_calibration
 
 
 def test_emulate_scan_calibrate_across_processes(tmp_path, capsys):

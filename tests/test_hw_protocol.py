@@ -4,6 +4,7 @@ import random
 
 import pytest
 from dynamixel_sdk import Protocol2PacketHandler
+
 from jenkins_env.hw import protocol as p
 
 

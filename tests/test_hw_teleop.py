@@ -4,6 +4,12 @@ import json
 
 import numpy as np
 import pytest
+
+from jenkins_env.checkpoint import save_checkpoint
+from jenkins_env.constants import JOINT_NAMES
+from jenkins_env.decoders import fit_ridge
+from jenkins_env.encoders import AnalyticEncoder
+from jenkins_env.filters import DecayIntegrator
 from jenkins_env.hw.arm import DynamixelArm
 from jenkins_env.hw.calibration import Calibration, JointCalibration, model_mid_range
 from jenkins_env.hw.control_table import ARM_MODELS, SERVO_IDS
@@ -11,12 +17,6 @@ from jenkins_env.hw.emulator import BusEmulator, sine_motion
 from jenkins_env.hw.leader import LeaderArm
 from jenkins_env.hw.teleop import Teleop, run
 from jenkins_env.hw.teleop import main as teleop_main
-
-from jenkins_env.checkpoint import save_checkpoint
-from jenkins_env.constants import JOINT_NAMES
-from jenkins_env.decoders import fit_ridge
-from jenkins_env.encoders import AnalyticEncoder
-from jenkins_env.filters import DecayIntegrator
 from jenkins_env.reach_plane import hand_to_robot
 
 LEADER_POSE = np.array([0.0, -0.17, 0.09, 0.7, 0.0, -0.8])
