@@ -56,10 +56,18 @@ def test_the_file_is_valid_nwb_with_the_closed_loop_series(tmp_path):
 
     rng = np.random.default_rng(1)
     traces = [trace(0, 40, 6, rng)]
-    path = write_episodes(tmp_path / "one.nwb", traces, n_units=6)
+    path = write_episodes(
+        tmp_path / "one.nwb", traces, n_units=6, encoder="analytic", decoder="oracle"
+    )
     assert validate(path=str(path)) == []
     with NWBHDF5IO(str(path), "r") as io:
         nwb = io.read()
+        assert nwb.identifier.startswith("jenkins-env-closed-loop-")
+        assert nwb.session_description.startswith("jenkins-env closed-loop episodes")
+        assert "encoder analytic" in nwb.session_description
+        assert "decoder oracle" in nwb.session_description
+        assert "synth" not in nwb.identifier + nwb.session_description + nwb.units.description
+        assert set(nwb.processing["behavior"]["Position"].spatial_series) == {"Hand", "Cursor"}
         loop = nwb.processing["closed_loop"]
         np.testing.assert_allclose(loop["decoded_velocity"].data[:], traces[0].decoded)
         np.testing.assert_allclose(loop["follower_ee_world"].data[:], traces[0].follower_world)

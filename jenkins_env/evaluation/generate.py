@@ -57,6 +57,7 @@ def generate(
     from jenkins_env.evaluation.nwb_export import write_episodes
     from jenkins_env.evaluation.runner import (
         Recording,
+        describe_encoder,
         make_envs,
         run_wave,
         score_episode,
@@ -91,9 +92,12 @@ def generate(
                 raise JenkinsError(f"the decoder failed: {episode.describe_failure()}")
             traces.append(to_trace(recording, config, episode))
         n_units = envs.unwrapped.n_units
+        encoder_name = describe_encoder(envs.unwrapped.encoder)
     finally:
         envs.close()
-    path = write_episodes(out, traces, n_units=n_units, seed=seed)
+    path = write_episodes(
+        out, traces, n_units=n_units, seed=seed, encoder=encoder_name, decoder=controller.name
+    )
     counts = np.concatenate([t.counts for t in traces])
     return {
         "out": str(path),
