@@ -303,5 +303,11 @@ def evaluate(
     if save_episodes is not None:
         from jenkins_env.evaluation.nwb_export import write_episodes
 
-        write_episodes(save_episodes, traces, n_units=n_units)
+        write_episodes(
+            save_episodes,
+            traces,
+            n_units=n_units,
+            encoder=", ".join(sorted(set(report.encoders.values()))) or None,
+            decoder=report.decoder,
+        )
     return report
