@@ -13,38 +13,26 @@ import warnings
 
 import numpy as np
 
+from bench.timing import StageTimer
+
 COMPONENTS = ("encoder", "ik", "physics")
 
 
-class _Timer:
-    """Wraps bound methods so that their wall time accumulates under a component name."""
-
-    def __init__(self):
-        self.seconds = dict.fromkeys(COMPONENTS, 0.0)
-
-    def wrap(self, owner, method: str, component: str) -> None:
-        inner = getattr(owner, method)
-
-        def timed(*args, **kwargs):
-            start = time.perf_counter()
-            try:
-                return inner(*args, **kwargs)
-            finally:
-                self.seconds[component] += time.perf_counter() - start
-
-        setattr(owner, method, timed)
-
-    def instrument(self, encoder, loops) -> None:
-        self.wrap(encoder, "step", "encoder")
-        for loop in loops:
-            for ik in loop.plant.ik.values():
-                self.wrap(ik.solver, "solve", "ik")
-            self.wrap(loop.plant.scene, "tick", "physics")
+def _instrument(encoder, loops) -> StageTimer:
+    timer = StageTimer(COMPONENTS)
+    timer.wrap(encoder, "step", "encoder")
+    for loop in loops:
+        for ik in loop.plant.ik.values():
+            timer.wrap(ik.solver, "solve", "ik")
+        timer.wrap(loop.plant.scene, "tick", "physics")
+    return timer
 
 
-def _report(steps: int, elapsed: float, timer: _Timer, anchor: float, encoder_kind: str) -> dict:
+def _report(
+    steps: int, elapsed: float, timer: StageTimer, anchor: float, encoder_kind: str
+) -> dict:
     rate = steps / elapsed
-    split = {name: timer.seconds[name] / steps for name in COMPONENTS}
+    split = {name: timer.total(name) / steps for name in COMPONENTS}
     split["python"] = max(elapsed / steps - sum(split.values()), 0.0)
     return {
         "encoder": encoder_kind,
@@ -59,8 +47,7 @@ def bench_single(encoder: str, steps: int, anchor: float) -> dict:
     from jenkins_env.envs.reach import JenkinsReachEnv
 
     env = JenkinsReachEnv(encoder=encoder)
-    timer = _Timer()
-    timer.instrument(env.encoder, [env.loop])
+    timer = _instrument(env.encoder, [env.loop])
     _, info = env.reset(seed=0)
     start = time.perf_counter()
     for _ in range(steps):
@@ -76,8 +63,7 @@ def bench_vector(encoder: str, num_envs: int, steps: int, anchor: float) -> dict
     from jenkins_env.envs.vector import JenkinsVectorEnv
 
     env = JenkinsVectorEnv(num_envs, encoder=encoder)
-    timer = _Timer()
-    timer.instrument(env.encoder, env.loops)
+    timer = _instrument(env.encoder, env.loops)
     _, info = env.reset(seed=0)
     start = time.perf_counter()
     for _ in range(steps):

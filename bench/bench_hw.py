@@ -14,29 +14,13 @@ import json
 import signal
 import subprocess
 import sys
-import time
 import warnings
 
 import numpy as np
 
+from bench.timing import StageTimer
+
 STAGES = ("leader_sync_read", "encoder", "decoder", "ik", "follower_sync_write", "follower_check")
-
-
-class _StageTimer:
-    def __init__(self):
-        self.samples = {name: [] for name in STAGES}
-
-    def wrap(self, owner, method: str, stage: str) -> None:
-        inner = getattr(owner, method)
-
-        def timed(*args, **kwargs):
-            start = time.perf_counter()
-            try:
-                return inner(*args, **kwargs)
-            finally:
-                self.samples[stage].append(time.perf_counter() - start)
-
-        setattr(owner, method, timed)
 
 
 def _calibration(arm: str):
@@ -88,7 +72,7 @@ def run(ctx) -> dict:
             DynamixelArm.connect(ports["follower"], _calibration("follower")) as follower,
         ):
             teleop = Teleop(leader, follower, encoder, decoder)
-            timer = _StageTimer()
+            timer = StageTimer(STAGES)
             timer.wrap(leader, "read_joints", "leader_sync_read")
             timer.wrap(encoder, "step", "encoder")
             timer.wrap(decoder, "step", "decoder")
