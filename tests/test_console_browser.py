@@ -330,7 +330,8 @@ def untrained_transformer(tmp_path_factory):
 def compare_with_python_stream(browser, models_dir, encoder, n_steps, seed):
     """Step the Python encoder, replay its uniform draws and counts in the page, compare.
 
-    Returns the page's median encoder step time (ms) over a further 200 live-sized steps.
+    Returns the page's median encoder step time (ms) over a further 200 steps, and the
+    counts fed back and the page's decoded velocities of the compared run.
     """
     card = json.loads((models_dir / "encoder.json").read_text())
     n_units = card["n_units"]
@@ -362,7 +363,8 @@ def compare_with_python_stream(browser, models_dir, encoder, n_steps, seed):
     np.testing.assert_allclose(probs, np.asarray(py_probs), atol=1e-4)
     agree = (np.asarray(out["counts"]) == np.asarray(py_counts)).mean()
     assert agree > 0.999, f"only {agree:.4%} of sampled counts equal Python's for the same draws"
-    return statistics.median(timing[20:])
+    # the page decodes the counts it was fed back: Python's
+    return statistics.median(timing[20:]), np.asarray(py_counts), np.asarray(out["decoded"])
 
 
 def report(capsys, line):
@@ -376,7 +378,7 @@ def test_exported_transformer_matches_python_streaming_encoder(
 ):
     folder, encoder = untrained_transformer
     context = json.loads((folder / "encoder.json").read_text())["context_bins"]
-    step_ms = compare_with_python_stream(browser, folder, encoder, n_steps=context + 16, seed=11)
+    step_ms, _, _ = compare_with_python_stream(browser, folder, encoder, context + 16, seed=11)
     report(
         capsys,
         f"in-browser encoder step (wasm, 1 thread), untrained paper-sized transformer: {step_ms:.2f} ms per 20 ms bin",
@@ -385,9 +387,13 @@ def test_exported_transformer_matches_python_streaming_encoder(
 
 @pytest.mark.skipif(not (SHIPPED / "encoder.onnx").is_file(), reason="no shipped ONNX export yet")
 def test_shipped_export_matches_python_streaming_encoder(browser, capsys):
+    from jenkins_env.decoders import load_decoder
     from jenkins_env.encoders import load_encoder
 
-    step_ms = compare_with_python_stream(browser, SHIPPED, load_encoder("transformer"), 80, seed=12)
+    encoder = load_encoder("transformer")
+    step_ms, counts, decoded = compare_with_python_stream(browser, SHIPPED, encoder, 80, seed=12)
+    expected = load_decoder("mlp").predict(counts, [0, len(counts)])  # zero-padded 50-bin window
+    np.testing.assert_allclose(decoded, expected, atol=1e-4)
     report(capsys, f"in-browser encoder step (wasm, 1 thread), shipped: {step_ms:.2f} ms per bin")
 
 
