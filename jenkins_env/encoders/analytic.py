@@ -39,19 +39,42 @@ def tuning_features(lookahead: np.ndarray, velocity_std: np.ndarray) -> np.ndarr
     return np.concatenate([vel, speed.T, np.ones((len(v), 1))], axis=1)
 
 
-def fit_poisson_glm(x: np.ndarray, y: np.ndarray, ridge: float = 1.0, iterations: int = 8):
-    """Weights (units, features) of ``log E[y] = x @ w`` by Newton steps; ``x`` (T, F), ``y`` (T, U)."""
+def fit_poisson_glm(x: np.ndarray, y: np.ndarray, ridge: float = 1.0, iterations: int = 12):
+    """Weights (units, features) of ``log E[y] = x @ w`` by damped Newton steps.
+
+    ``x`` (T, F) with a constant last column (not penalised), ``y`` (T, U). Each unit's step
+    is halved until its penalised log-likelihood does not fall, so strong tuning (large
+    rates) cannot make the iteration overshoot.
+    """
     n_units = y.shape[1]
     weights = np.zeros((n_units, x.shape[1]))
     weights[:, -1] = np.log(np.maximum(y.mean(axis=0), 1e-3))
     penalty = ridge * np.eye(x.shape[1])
     penalty[-1, -1] = 0.0
+
+    def objective(w):
+        eta = np.clip(x @ w.T, -30, 30)
+        return (y * eta - np.exp(eta)).sum(axis=0) - 0.5 * np.einsum("uf,fg,ug->u", w, penalty, w)
+
+    current = objective(weights)
     for _ in range(iterations):
-        rate = np.exp(np.clip(x @ weights.T, -20, 5))
+        rate = np.exp(np.clip(x @ weights.T, -30, 30))
         gradient = (y - rate).T @ x - weights @ penalty
-        for unit in range(n_units):
-            hessian = (x * rate[:, unit, None]).T @ x + penalty
-            weights[unit] += np.linalg.solve(hessian, gradient[unit])
+        step = np.stack(
+            [
+                np.linalg.solve((x * rate[:, u, None]).T @ x + penalty, gradient[u])
+                for u in range(n_units)
+            ]
+        )
+        scale = np.ones(n_units)
+        for _ in range(20):
+            trial = weights + scale[:, None] * step
+            value = objective(trial)
+            worse = value < current - 1e-9 * np.abs(current)
+            if not worse.any():
+                break
+            scale[worse] *= 0.5
+        weights, current = trial, np.maximum(value, current)
     return weights
 
 
@@ -97,7 +120,7 @@ class AnalyticEncoder(Encoder):
         velocity_std = velocity.std(axis=0) + 1e-9
         x = tuning_features(lookahead_windows(velocity, trial_starts), velocity_std)
         weights = fit_poisson_glm(x, counts, ridge=ridge)
-        rate = np.exp(np.clip(x @ weights.T, -20, 5))
+        rate = np.exp(np.clip(x @ weights.T, -30, 30))
         excess = ((counts - rate) ** 2 - rate).sum(axis=0)
         alpha = np.maximum(excess / np.maximum((rate**2).sum(axis=0), 1e-12), 0.0)
         card = {
@@ -134,7 +157,7 @@ class AnalyticEncoder(Encoder):
     def rates(self, lookahead: np.ndarray) -> np.ndarray:
         """Expected counts per bin (N, U) for look-aheads (N, 40, 2) m/s."""
         x = tuning_features(lookahead, self.velocity_std)
-        return np.exp(np.clip(x @ self.weights.T, -20, 5))
+        return np.exp(np.clip(x @ self.weights.T, -30, 30))
 
     def _reset_all(self, n_streams: int) -> None:
         """Nothing to clear: the rates depend on the look-ahead only."""

@@ -52,9 +52,9 @@ def generate(
     return out
 
 
-def stability(counts: np.ndarray, data_rate_hz: float, bin_s: float) -> dict:
-    """Population rate per ``WINDOW_S`` window of each stream, relative to the data's."""
-    window = max(1, round(WINDOW_S / bin_s))
+def stability(counts: np.ndarray, data_rate_hz: float, bin_s: float, window_s=WINDOW_S) -> dict:
+    """Population rate per ``window_s`` window of each stream, relative to the data's."""
+    window = max(1, round(window_s / bin_s))
     ratios = (
         np.stack([stats.population_rate_windows(c, window, bin_s) for c in counts]) / data_rate_hz
     )
@@ -158,7 +158,7 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
     )
     parser.add_argument("--nwb", help="NWB session (default: the embedded synthetic one)")
     parser.add_argument("--seconds", type=float, default=600.0, help="length of the run (s)")
-    parser.add_argument("--streams", type=int, default=4, help="independent streams generated")
+    parser.add_argument("--streams", type=int, default=2, help="independent streams generated")
     parser.add_argument("--seed", type=int, default=0)
     add_json_flag(parser)
     return parser
