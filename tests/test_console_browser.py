@@ -38,7 +38,8 @@ CHROMIUM_FLAGS = (
     "--window-size=1400,1000",
 )
 SHIPPED = model_path("onnx")
-SCREENSHOT_COPY = os.environ.get("JENKINS_CONSOLE_SCREENSHOT")  # e.g. docs/console.png
+# Where to also save the shipped-models screenshot (the README's docs/console.png).
+SCREENSHOT_COPY = os.environ.get("JENKINS_CONSOLE_SCREENSHOT")
 
 pytestmark = [
     pytest.mark.browser,
@@ -221,7 +222,7 @@ def test_toy_models_live_loop_joystick_and_recording(browser, toy, tmp_path, cap
         decoded, joystick = mean_decoded(browser, 50)
         release_joystick(browser)
         browser.find_element("id", "record").click()
-        screenshot(browser, tmp_path / "console_toy.png")
+        browser.save_screenshot(str(tmp_path / "console_toy.png"))
         report(capsys, f"live loop, toy models: {rate:.1f} bins/s")
         assert 50 * 0.85 < rate < 50 * 1.15
         assert joystick[0] > 0.3 and abs(joystick[1]) < 0.05
