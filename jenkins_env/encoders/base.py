@@ -62,7 +62,7 @@ class Encoder(ABC):
 
     def step(self, lookahead, rngs: Sequence[np.random.Generator]) -> np.ndarray:
         """Counts (n_streams, n_units) int64 of the next bin for look-ahead (n_streams, 40, 2) m/s."""
-        lookahead = np.asarray(lookahead, dtype=np.float32)
+        lookahead = np.array(lookahead, dtype=np.float32)  # own, writable copy
         if self.n_streams == 0:
             self.reset(len(lookahead) if lookahead.ndim == 3 else 1)
         expected = (self.n_streams, self.lookahead_bins, 2)
