@@ -3,13 +3,13 @@
 import numpy as np
 import pytest
 import torch
-from jenkins_env.train.encoder import TokenStream, TrainConfig, evaluate, train_transformer
 
 from jenkins_env.encoders import AnalyticEncoder, TransformerEncoder, load_encoder
 from jenkins_env.encoders.lookahead import lookahead_windows
 from jenkins_env.encoders.model import SpikeTransformer, TransformerConfig, empty_cache
 from jenkins_env.encoders.sampling import sample_counts
 from jenkins_env.errors import CheckpointError
+from jenkins_env.train.encoder import TokenStream, TrainConfig, evaluate, train_transformer
 
 N_UNITS = 12
 
