@@ -18,7 +18,7 @@ if ! command -v chromium >/dev/null || ! command -v chromedriver >/dev/null; the
   fi
 fi
 # The web console's front-end dependencies (onnxruntime-web), pinned by its lock file.
-npm ci --prefix jenkins_env/console --no-audit --no-fund
+npm ci --prefix jenkins_env/console --no-audit --no-fund --ignore-scripts
 
 ruff check .
 ruff format --check .
