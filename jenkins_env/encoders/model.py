@@ -184,6 +184,89 @@ class SpikeTransformer(nn.Module):
         return self.logits(x[:, 0]), torch.stack(new_keys), torch.stack(new_values), valid
 
 
+class RingStepper:
+    """:meth:`SpikeTransformer.step` for inference on preallocated buffers (same numbers, faster).
+
+    Keys/values of all layers live in one buffer ``length`` slots long; each step writes
+    the new token's key and value in the next slot and attends over a view of the last
+    ``context`` slots (oldest first, as ``step`` does), so nothing is shifted or concatenated.
+    When the buffer is full the last ``context - 1`` slots are copied to its start, once
+    every ``length - context + 1`` steps. Invalid slots carry ``-inf`` in an additive mask.
+    The weights are read from the module's parameters (no copies), so the stepper follows
+    later changes to them. Call :meth:`step` under ``torch.inference_mode()``.
+    """
+
+    def __init__(self, model: SpikeTransformer, n_streams: int, length: int | None = None):
+        cfg = model.cfg
+        self.model = model
+        self.window = cfg.context
+        self.length = 4 * cfg.context if length is None else int(length)
+        if self.length < self.window:
+            raise ValueError(f"length {self.length} must be at least the context {self.window}")
+        self.n_streams = int(n_streams)
+        self.d_head = cfg.d_model // cfg.n_heads
+        self.scale = math.sqrt(self.d_head)
+        device = model.slopes.device
+        with torch.inference_mode():
+            distance = torch.arange(self.window - 1, -1, -1, device=device, dtype=torch.float32)
+            self.alibi = (-model.slopes[:, None] * distance)[None, :, None, :]  # (1, H, 1, W)
+            shape = (cfg.n_layers, 2, n_streams, cfg.n_heads, self.length, self.d_head)
+            self.cache = torch.zeros(shape, device=device)
+            self.mask = torch.full((n_streams, self.length), float("-inf"), device=device)
+        self.keys = [layer[0] for layer in self.cache]  # (B, H, length, d_head) views
+        self.values = [layer[1] for layer in self.cache]
+        self.next_slot = self.window - 1
+
+    def reset_streams(self, indices: torch.Tensor) -> None:
+        """Forget the history of the streams at ``indices``."""
+        with torch.inference_mode():
+            self.cache[:, :, indices] = 0.0
+            self.mask[indices] = float("-inf")
+
+    def _advance(self) -> int:
+        if self.next_slot == self.length:
+            keep = self.window - 1
+            self.cache[..., :keep, :] = self.cache[..., self.length - keep :, :]
+            self.mask[:, :keep] = self.mask[:, self.length - keep :]
+            self.next_slot = keep
+        slot = self.next_slot
+        self.next_slot += 1
+        return slot
+
+    def step(self, prev_counts: torch.Tensor, lookahead: torch.Tensor) -> torch.Tensor:
+        """Logits (B, U, classes) of the next bin; the new token joins the cache."""
+        model, cfg = self.model, self.model.cfg
+        slot = self._advance()
+        first = slot - self.window + 1
+        self.mask[:, slot] = 0.0
+        bias = self.alibi + self.mask[:, None, None, first : slot + 1]
+        x = model.tokens(prev_counts, lookahead)
+        b, d = x.shape
+        layer_norm, linear = torch.nn.functional.layer_norm, torch.nn.functional.linear
+        for layer, block in enumerate(model.blocks):
+            norm, qkv, out = block.norm_attn, block.qkv, block.out
+            q_k_v = linear(
+                layer_norm(x, (d,), norm.weight, norm.bias, norm.eps), qkv.weight, qkv.bias
+            )
+            q_k_v = q_k_v.view(b, 3, cfg.n_heads, self.d_head)
+            self.cache[layer].select(3, slot).copy_(q_k_v[:, 1:].transpose(0, 1))
+            k = self.keys[layer].narrow(2, first, self.window)
+            v = self.values[layer].narrow(2, first, self.window)
+            scores = q_k_v[:, 0, :, None] @ k.transpose(-1, -2) / self.scale + bias
+            attn = torch.softmax(scores, dim=-1) @ v
+            x = x + linear(attn.reshape(b, d), out.weight, out.bias)
+            norm, up, down = block.norm_ff, block.ff[0], block.ff[2]
+            h = layer_norm(x, (d,), norm.weight, norm.bias, norm.eps)
+            x = x + linear(
+                torch.nn.functional.gelu(
+                    linear(h, up.weight, up.bias), approximate=block.ff[1].approximate
+                ),
+                down.weight,
+                down.bias,
+            )
+        return model.logits(x)
+
+
 def empty_cache(cfg: TransformerConfig, n_streams: int, device="cpu"):
     """Zeroed ``keys, values, valid`` for :meth:`SpikeTransformer.step`."""
     d_head = cfg.d_model // cfg.n_heads

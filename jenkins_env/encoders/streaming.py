@@ -11,7 +11,7 @@ import torch
 
 from jenkins_env.checkpoint import Checkpoint
 from jenkins_env.encoders.base import Encoder
-from jenkins_env.encoders.model import SpikeTransformer, empty_cache, model_from_checkpoint
+from jenkins_env.encoders.model import RingStepper, SpikeTransformer, model_from_checkpoint
 from jenkins_env.encoders.sampling import softmax
 
 KIND = "encoder/transformer"
@@ -33,7 +33,7 @@ class TransformerEncoder(Encoder):
         if not self.temperature > 0:
             raise ValueError(f"temperature must be positive, got {self.temperature}")
         self._device = next(model.parameters()).device
-        self._cache = empty_cache(model.cfg, 0, self._device)
+        self._stepper = RingStepper(self.model, 0)
 
     @classmethod
     def from_checkpoint(cls, checkpoint: Checkpoint, temperature: float | None = None):
@@ -44,22 +44,17 @@ class TransformerEncoder(Encoder):
         return self.model.cfg.context
 
     def _reset_all(self, n_streams: int) -> None:
-        self._cache = empty_cache(self.model.cfg, n_streams, self._device)
+        self._stepper = RingStepper(self.model, n_streams)
 
     def _reset_some(self, indices: np.ndarray) -> None:
-        keys, values, valid = self._cache
-        idx = torch.as_tensor(indices, device=self._device)
-        with torch.inference_mode():
-            keys[:, idx] = 0.0
-            values[:, idx] = 0.0
-            valid[idx] = 0.0
+        self._stepper.reset_streams(torch.as_tensor(indices, device=self._device))
 
     def step_logits(self, prev_counts: np.ndarray, lookahead: np.ndarray) -> np.ndarray:
         """Advance the cache one token and return the logits (n_streams, n_units, 9)."""
         with torch.inference_mode():
             counts = torch.as_tensor(prev_counts, dtype=torch.float32, device=self._device)
             ahead = torch.as_tensor(lookahead, dtype=torch.float32, device=self._device)
-            logits, *self._cache = self.model.step(counts, ahead, *self._cache)
+            logits = self._stepper.step(counts, ahead)
         return logits.cpu().numpy()
 
     def _class_probs(self, prev_counts: np.ndarray, lookahead: np.ndarray) -> np.ndarray:
