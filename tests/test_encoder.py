@@ -6,7 +6,7 @@ import torch
 
 from jenkins_env.encoders import AnalyticEncoder, TransformerEncoder, load_encoder
 from jenkins_env.encoders.lookahead import lookahead_windows
-from jenkins_env.encoders.model import SpikeTransformer, TransformerConfig, empty_cache
+from jenkins_env.encoders.model import RingStepper, SpikeTransformer, TransformerConfig, empty_cache
 from jenkins_env.encoders.sampling import sample_counts
 from jenkins_env.errors import CheckpointError
 from jenkins_env.train.encoder import TokenStream, TrainConfig, evaluate, train_transformer
@@ -67,6 +67,25 @@ def test_streaming_matches_full_sliding_window_forward():
             logits, *cache = model.step(counts[:, t], ahead[:, t], *cache)
             streamed.append(logits)
     torch.testing.assert_close(torch.stack(streamed, 1), full, atol=1e-5, rtol=0)
+
+
+def test_ring_stepper_equals_the_reference_step_across_wraps_and_resets():
+    """The runtime stepper's buffers wrap and streams reset; logits stay those of ``model.step``."""
+    model = tiny_model(context=8)
+    rng = np.random.default_rng(2)
+    steps, streams = 60, 3
+    counts = torch.as_tensor(rng.poisson(1.0, (steps, streams, N_UNITS)), dtype=torch.float32)
+    ahead = torch.as_tensor(rng.normal(0, 0.1, (steps, streams, 40, 2)), dtype=torch.float32)
+    ring = RingStepper(model, streams, length=16)  # wraps every 9 steps
+    keys, values, valid = empty_cache(model.cfg, streams)
+    with torch.inference_mode():
+        for t in range(steps):
+            if t in (17, 33):
+                reset = torch.tensor([t % streams])
+                ring.reset_streams(reset)
+                keys[:, reset], values[:, reset], valid[reset] = 0.0, 0.0, 0.0
+            expected, keys, values, valid = model.step(counts[t], ahead[t], keys, values, valid)
+            torch.testing.assert_close(ring.step(counts[t], ahead[t]), expected, atol=1e-5, rtol=0)
 
 
 def test_window_limits_what_the_model_sees():
