@@ -142,7 +142,8 @@ class Watchdog:
         self._last_feed = time.perf_counter()
         self._tripped.clear()
 
-    def stop(self, timeout_s: float = 1.0) -> None:
+    def stop(self, timeout_s: float = 5.0) -> None:
+        """Stop watching; waits up to ``timeout_s`` for a hold that is being sent to finish."""
         self._stop.set()
         if self._thread is not None and self._thread is not threading.current_thread():
             self._thread.join(timeout_s)
