@@ -28,7 +28,7 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
         help=f"{' | '.join(BUILTIN_DECODERS)} | a checkpoint folder | a stable-baselines3 .zip "
         "| module:attr (an object with reset() and step(spike_counts) -> velocity, or a class)",
     )
-    parser.add_argument("--suite", default="reach-v1", help=f"one of {', '.join(SUITES)}")
+    parser.add_argument("--suite", default="reach-v2", help=f"one of {', '.join(SUITES)}")
     parser.add_argument("--episodes", type=int, help="episodes per task (default: the suite's)")
     parser.add_argument(
         "--encoder",

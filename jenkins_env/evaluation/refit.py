@@ -3,7 +3,7 @@
 A decoder fit on recorded reaches meets, in closed loop, movements it never saw:
 corrections, holds, overshoots. ReFIT (Gilja et al. 2012, Nat. Neurosci. 15:1752)
 recalibrates it on closed-loop data labelled with an estimate of what the user intended.
-``refit(decoder, suite="reach-v1", rounds=3, episodes=100, labels="refit")`` does that:
+``refit(decoder, suite="reach-v2", rounds=3, episodes=100, labels="refit")`` does that:
 
 1. run the decoder in closed loop on ``episodes`` episodes per task of the suite, on seeds
    of their own that never overlap a scoring seed (:mod:`~jenkins_env.evaluation.calibration`;
@@ -377,7 +377,7 @@ def _score(decoder, suite, settings: RefitSettings, num_envs: int) -> dict:
 
 def refit(
     decoder,
-    suite="reach-v1",
+    suite="reach-v2",
     rounds: int = 3,
     episodes: int = 100,
     labels: str = "refit",

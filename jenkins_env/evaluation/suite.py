@@ -1,6 +1,6 @@
 """Fixed, versioned evaluation suites: named tasks with fixed env settings, seeds and counts.
 
-A suite never changes once released: a change to a task gets a new suite name (``-v1``), so
+A suite never changes once released: a change to a task gets a new suite name (``-v2``), so
 two reports of the same suite are comparable on any machine. Episode ``k`` of a task is
 reset with seed ``task.seed + k``.
 """
@@ -170,44 +170,44 @@ _REACH_OPEN_LOOP = Task(
 )
 _TRACK = Task("pursuit", "JenkinsTrack-v0", "track", 4000, 16, {**_TRACKING, **_FILTER, **_USER})
 
-SHIPPED_ENCODER_SHA256 = "4493caa790b07fb51dba002b1293616b42d1abe498223d99d34a6de047c9b497"
-"""sha256 of ``models/encoder/weights.pt``, the transformer the v1 suites are scored with."""
+SHIPPED_ENCODER_SHA256 = "51810bf5a751abf8c99371d863662fc95b229fda59d5056a90491be9aff279a7"
+"""sha256 of ``models/encoder/weights.pt``, the transformer the v2 suites are scored with."""
 
 SUITES: dict[str, Suite] = {
     suite.name: suite
     for suite in (
         Suite(
-            "reach-v1",
+            "reach-v2",
             "center-out reaching to 8 targets at 8 cm; exact integration, the user sees late",
             (_REACH,),
             SHIPPED_ENCODER_SHA256,
         ),
         Suite(
-            "reach-paper-v1",
+            "reach-paper-v2",
             "center-out reaching through the paper's decay filter (decay 0.95, no smoothing)",
             (_REACH_PAPER,),
             SHIPPED_ENCODER_SHA256,
         ),
         Suite(
-            "reach-openloop-v1",
+            "reach-openloop-v2",
             "center-out reaching replayed open loop (the user ignores the follower)",
             (_REACH_OPEN_LOOP,),
             SHIPPED_ENCODER_SHA256,
         ),
         Suite(
-            "track-v1",
+            "track-v2",
             "pursuit of a target moving on a circle",
             (_TRACK,),
             SHIPPED_ENCODER_SHA256,
         ),
         Suite(
-            "full-v1",
+            "full-v2",
             "every task: center-out (default and paper filter, open loop) and pursuit",
             (_REACH, _REACH_PAPER, _REACH_OPEN_LOOP, _TRACK),
             SHIPPED_ENCODER_SHA256,
         ),
         Suite(
-            "quick-v1",
+            "quick-v2",
             "a few episodes of center-out reaching and pursuit for continuous integration",
             (replace(_REACH, episodes=8), replace(_TRACK, episodes=2)),
             SHIPPED_ENCODER_SHA256,
@@ -215,14 +215,26 @@ SUITES: dict[str, Suite] = {
     )
 }
 
-RETIRED: dict[str, str] = {
-    "reach-v0": "reach-v1",
-    "reach-openloop-v0": "reach-openloop-v1",
-    "track-v0": "track-v1",
-    "full-v0": "full-v1",
-    "quick-v0": "quick-v1",
+_CLOSED_LOOP_CHANGED = (
+    "0.2.0 changed the closed loop (exact integration, the leader as the user's hand, a user "
+    "who sees late)"
+)
+_ENCODER_RETRAINED = (
+    "0.2.0 retrained the shipped encoder (sha256 4493caa790b0... -> 51810bf5a751...), so its "
+    "scores are not comparable"
+)
+RETIRED: dict[str, tuple[str, str]] = {
+    "reach-v0": ("reach-v2", _CLOSED_LOOP_CHANGED),
+    "reach-openloop-v0": ("reach-openloop-v2", _CLOSED_LOOP_CHANGED),
+    "track-v0": ("track-v2", _CLOSED_LOOP_CHANGED),
+    "full-v0": ("full-v2", _CLOSED_LOOP_CHANGED),
+    "quick-v0": ("quick-v2", _CLOSED_LOOP_CHANGED),
+    **{
+        f"{name}-v1": (f"{name}-v2", _ENCODER_RETRAINED)
+        for name in ("reach", "reach-paper", "reach-openloop", "track", "full", "quick")
+    },
 }
-"""Suites of 0.1.0, scored with the leaky filter and the user who pushed against it."""
+"""Retired suite -> (its successor, why it was retired)."""
 
 
 def shipped_encoder_sha256() -> str:
@@ -253,10 +265,8 @@ def get_suite(suite: str | Suite) -> Suite:
     if isinstance(suite, Suite):
         return suite
     if suite in RETIRED:
-        raise JenkinsError(
-            f"suite {suite!r} was retired in 0.2.0 (the closed loop changed: exact integration, "
-            f"the leader as the user's hand, a user who sees late); use {RETIRED[suite]!r}"
-        )
+        successor, why = RETIRED[suite]
+        raise JenkinsError(f"suite {suite!r} was retired: {why}; use {successor!r}")
     if suite not in SUITES:
         raise unknown_name("suite", suite, SUITES)
     return SUITES[suite]

@@ -1,4 +1,4 @@
-"""The v1 suites: retired v0 names point to their successors; pins match the shipped models."""
+"""The suites: retired names point to their successors; pins match the shipped models."""
 
 import pytest
 
@@ -15,7 +15,7 @@ from jenkins_env.evaluation.suite import (
 
 
 def test_retired_suites_name_their_successors():
-    for old, new in RETIRED.items():
+    for old, (new, _why) in RETIRED.items():
         assert new in SUITES
         with pytest.raises(JenkinsError, match=new):
             get_suite(old)
@@ -31,11 +31,11 @@ def test_suites_pin_the_shipped_encoder():
 def test_changed_encoder_is_refused_unless_renamed():
     from dataclasses import replace
 
-    suite = replace(get_suite("reach-v1"), encoder_sha256="0" * 64)
+    suite = replace(get_suite("reach-v2"), encoder_sha256="0" * 64)
     with pytest.raises(JenkinsError, match="release a new suite version"):
         check_pins(suite)
     variant = suite.with_env_kwargs(encoder="analytic")
-    assert variant.name == "reach-v1+encoder=analytic"
+    assert variant.name == "reach-v2+encoder=analytic"
     check_pins(variant)
 
 
