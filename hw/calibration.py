@@ -1,4 +1,4 @@
-"""Koch v1.1 calibration: ticks <-> radians per joint, its JSON file, and ``jenkins calibrate``.
+"""Koch v1.1 calibration: ticks <-> radians per joint, its JSON file, the procedure.
 
 LeRobot's procedure: with torque off, place the arm at mid-range and set each servo's Homing
 Offset to ``2047 - present position`` (so mid-range reads 2047 ticks), then sweep every
@@ -13,7 +13,6 @@ range gives the joint limits. One JSON file per arm; loading it checks the IDs a
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 import threading
@@ -24,16 +23,14 @@ from pathlib import Path
 
 import numpy as np
 
-from jenkins_env.cli_output import add_json_flag, emit, fail
 from jenkins_env.constants import JOINT_NAMES
 from jenkins_env.errors import JenkinsError
 from jenkins_env.resources import cache_dir
 
-from .bus import DEFAULT_LATENCY_MS, BusError, MotorBus
+from .bus import MotorBus
 from .control_table import (
     ARM_MODELS,
     CENTER_TICKS,
-    DEFAULT_BAUDRATE,
     MODEL_NUMBERS,
     OPERATING_MODES,
     SERVO_IDS,
@@ -112,6 +109,17 @@ class Calibration:
     @property
     def homing_offsets(self) -> dict[str, int]:
         return {j.joint: j.homing_offset for j in self.joints}
+
+    def summary(self) -> dict[str, dict]:
+        """Per joint: the homing offset and the swept range in ticks and degrees."""
+        return {
+            j.joint: {
+                "homing_offset": j.homing_offset,
+                "range_ticks": [j.range_min, j.range_max],
+                "range_deg": [round(float(np.degrees(lo)), 1), round(float(np.degrees(hi)), 1)],
+            }
+            for j, lo, hi in zip(self.joints, self.lower_limits, self.upper_limits, strict=True)
+        }
 
     def to_dict(self) -> dict:
         return {
@@ -377,51 +385,3 @@ def calibrate(
         for j, m, mid, d in zip(JOINT_NAMES, models, mids, directions, strict=True)
     )
     return load_calibration(Calibration(arm, joints), arm)
-
-
-def main(argv: list[str], prog: str) -> int:
-    parser = argparse.ArgumentParser(
-        prog=prog,
-        description="Calibrate a Koch v1.1 arm: place it at mid-range, then sweep every joint.",
-    )
-    parser.add_argument("--port", required=True, help="serial port, e.g. /dev/ttyUSB0")
-    parser.add_argument("--arm", required=True, choices=tuple(ARM_MODELS))
-    parser.add_argument("--out", type=Path, default=None, help="JSON file to write")
-    parser.add_argument("--baud", type=int, default=DEFAULT_BAUDRATE)
-    parser.add_argument(
-        "--latency-ms",
-        type=float,
-        default=DEFAULT_LATENCY_MS,
-        help="USB adapter latency timer; replies are awaited about twice this long",
-    )
-    parser.add_argument(
-        "--sweep-seconds",
-        type=float,
-        default=None,
-        help="non-interactive: take mid-range at once, then sweep for this many seconds",
-    )
-    add_json_flag(parser)
-    args = parser.parse_args(argv)
-    out = args.out or default_calibration_path(args.arm)
-    prompter = ScriptedPrompter(args.sweep_seconds) if args.sweep_seconds else ConsolePrompter()
-    try:
-        with MotorBus.koch(
-            args.port, args.arm, baudrate=args.baud, latency_ms=args.latency_ms
-        ) as bus:
-            calibration = calibrate(bus, args.arm, prompter)
-    except (BusError, CalibrationError, ValueError) as exc:
-        return fail(str(exc), args.json)
-    calibration.save(out)
-    result = {"arm": args.arm, "port": args.port, "out": out}
-    result["joints"] = {
-        j.joint: {
-            "homing_offset": j.homing_offset,
-            "range_ticks": [j.range_min, j.range_max],
-            "range_deg": [round(float(np.degrees(lo)), 1), round(float(np.degrees(hi)), 1)],
-        }
-        for j, lo, hi in zip(
-            calibration.joints, calibration.lower_limits, calibration.upper_limits, strict=True
-        )
-    }
-    emit(result, args.json)
-    return 0

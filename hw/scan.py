@@ -1,13 +1,10 @@
-"""``jenkins hw scan``: list the servo IDs and models that answer on a port."""
+"""Which servos answer on a port, and the Koch arm they make up (``jenkins hw scan``)."""
 
 from __future__ import annotations
 
-import argparse
-
-from jenkins_env.cli_output import add_json_flag, emit, fail
 from jenkins_env.constants import JOINT_NAMES
 
-from .bus import BusError, MotorBus
+from .bus import MotorBus
 from .control_table import (
     ARM_MODELS,
     DEFAULT_BAUDRATE,
@@ -41,30 +38,3 @@ def scan(port: str, baudrate: int = DEFAULT_BAUDRATE) -> dict:
         ],
         "koch_arm": identify_arm(found),
     }
-
-
-def main(argv: list[str], prog: str) -> int:
-    parser = argparse.ArgumentParser(prog=prog, description=__doc__)
-    parser.add_argument("--port", required=True, help="serial port, e.g. /dev/ttyUSB0")
-    parser.add_argument("--baud", type=int, default=DEFAULT_BAUDRATE, help="bus speed (bit/s)")
-    add_json_flag(parser)
-    args = parser.parse_args(argv)
-    try:
-        result = scan(args.port, args.baud)
-    except (BusError, ValueError) as exc:
-        return fail(str(exc), args.json)
-    if not result["servos"]:
-        return fail(
-            f"no servo answered on {args.port} at {args.baud} baud: check the power and the "
-            "cable, and try the factory rate with --baud 57600",
-            args.json,
-        )
-    if args.json:
-        emit(result, True)
-    else:
-        for servo in result["servos"]:
-            print(
-                f"ID {servo['id']:>3}  {servo['model']:<12} (model number {servo['model_number']})"
-            )
-        print(f"Koch arm: {result['koch_arm'] or 'not a complete Koch arm'}")
-    return 0

@@ -1,4 +1,4 @@
-"""``jenkins teleop``: the env's closed loop on the real arms, the user's hand the live leader.
+"""Teleoperation: the env's closed loop on the real arms, the user's hand the live leader.
 
 Teleoperation is ``JenkinsReach-v0`` with ``backend="hardware", intention="live"``
 (:class:`jenkins_env.envs.intention.LiveUser`, :class:`jenkins_env.envs.plant.HardwarePlant`)
@@ -11,29 +11,24 @@ filter (:mod:`jenkins_env.filters`; ``--decay 0.95 --smoothing 0`` gives the pap
 integrates the decoded velocity, IK turns the cursor into the follower's joint targets (one
 Sync Write, the gripper following the leader's trigger) and the follower's tick checks its
 bus and waits for the deadline. The episode has no task (its path rests at the centre); it
-ends after ``--seconds`` or on Ctrl-C, and torque goes off on any exit.
+ends after ``seconds`` or on Ctrl-C, and torque goes off on any exit. The command is
+:mod:`jenkins_env.commands.teleop`.
 """
 
 from __future__ import annotations
 
-import argparse
 import math
 import signal
 import sys
 import threading
-from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
 
-from jenkins_env.cli_output import add_json_flag, emit, fail
 from jenkins_env.constants import BIN_S
 from jenkins_env.errors import JenkinsError
 from jenkins_env.evaluation.controllers import Controller
 from jenkins_env.metrics import r2_score
-
-from .bus import DEFAULT_LATENCY_MS
-from .control_table import DEFAULT_BAUDRATE
 
 ENV_ID = "JenkinsReach-v0"
 
@@ -183,83 +178,3 @@ def run(envs, decoder, seconds: float | None, *, seed: int = 0, progress: bool =
         "timing": plant.timing(),
     }
     return result, recording
-
-
-def main(argv: list[str], prog: str) -> int:
-    parser = argparse.ArgumentParser(
-        prog=prog,
-        description="Drive the follower from the leader through the encoder and decoder at "
-        "50 Hz: the env's closed loop on the real arms, the user's hand the leader.",
-    )
-    parser.add_argument("--leader", required=True, help="serial port of the leader arm")
-    parser.add_argument("--follower", required=True, help="serial port of the follower arm")
-    parser.add_argument("--leader-calibration", type=Path, default=None)
-    parser.add_argument("--follower-calibration", type=Path, default=None)
-    parser.add_argument("--encoder", default="transformer", help="shipped name or checkpoint dir")
-    parser.add_argument("--decoder", default="mlp", help="shipped name or checkpoint dir")
-    parser.add_argument("--seconds", type=float, default=None, help="default: until Ctrl-C")
-    parser.add_argument(
-        "--decay",
-        type=float,
-        help="cursor filter position decay (default: the env's 1; paper: 0.95)",
-    )
-    parser.add_argument(
-        "--smoothing", type=float, help="cursor filter velocity smoothing (s; default: the env's)"
-    )
-    parser.add_argument("--seed", type=int, default=0, help="seed of the spike sampling")
-    parser.add_argument("--baud", type=int, default=DEFAULT_BAUDRATE)
-    parser.add_argument(
-        "--latency-ms",
-        type=float,
-        default=DEFAULT_LATENCY_MS,
-        help="USB adapter latency timer; replies are awaited about twice this long",
-    )
-    add_json_flag(parser)
-    args = parser.parse_args(argv)
-    if args.seconds is not None and args.seconds <= 0:
-        return fail(f"--seconds must be positive, got {args.seconds}", args.json)
-    from jenkins_env.decoders import load_decoder
-
-    chosen = {
-        "leader_calibration": args.leader_calibration,
-        "follower_calibration": args.follower_calibration,
-        "decay": args.decay,
-        "smoothing_s": args.smoothing,
-    }
-    settings = {k: str(v) if isinstance(v, Path) else v for k, v in chosen.items() if v is not None}
-    settings |= {"encoder": args.encoder, "latency_ms": args.latency_ms, "baudrate": args.baud}
-    envs = None
-    try:
-        envs = make_envs(args.leader, args.follower, **settings)
-        decoder = load_decoder(args.decoder, n_units=envs.unwrapped.n_units)
-        result, _ = run(
-            envs,
-            decoder,
-            args.seconds,
-            seed=args.seed,
-            progress=not args.json and sys.stderr.isatty(),
-        )
-    except (JenkinsError, ValueError) as exc:
-        if envs is not None:
-            _print_timing(plant_of(envs))
-        return fail(str(exc), args.json)
-    finally:
-        if envs is not None:
-            envs.close()
-    result |= {"leader": args.leader, "follower": args.follower}
-    result |= {
-        "encoder": envs.unwrapped.encoder.card.get("kind"),
-        "decoder": decoder.card.get("kind"),
-    }
-    emit(result, args.json)
-    return 0
-
-
-def _print_timing(plant) -> None:
-    stats = plant.timing()
-    if stats.get("ticks"):
-        print(
-            f"loop timing: {stats['ticks']} ticks, median {stats['work_median_ms']:.2f} ms, "
-            f"p99 {stats['work_p99_ms']:.2f} ms, missed {stats['missed_ticks']}",
-            file=sys.stderr,
-        )

@@ -55,14 +55,22 @@ COMMANDS: tuple[tuple[tuple[str, ...], str, str], ...] = (
     ),
     (
         ("teleop",),
-        "jenkins_env.hw.teleop",
+        "jenkins_env.commands.teleop",
         "leader arm -> encoder -> decoder -> follower arm at 50 Hz",
     ),
-    (("calibrate",), "jenkins_env.hw.calibration", "calibrate a Koch arm and write its JSON file"),
-    (("hw", "scan"), "jenkins_env.hw.scan", "list the servo IDs and models found on a port"),
+    (
+        ("calibrate",),
+        "jenkins_env.commands.calibrate",
+        "calibrate a Koch arm and write its JSON file",
+    ),
+    (
+        ("hw", "scan"),
+        "jenkins_env.commands.hw_scan",
+        "list the servo IDs and models found on a port",
+    ),
     (
         ("hw", "emulate"),
-        "jenkins_env.hw.emulator",
+        "jenkins_env.commands.hw_emulate",
         "run the Dynamixel bus emulator on a pseudo-terminal",
     ),
 )

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from jenkins_env.arm import Arm
+from jenkins_env.commands.calibrate import main as calibrate_main
 from jenkins_env.constants import JOINT_NAMES
 from jenkins_env.errors import JenkinsError
 from jenkins_env.hw.bus import HardwareAlert, ServoNoReply
@@ -19,7 +20,6 @@ from jenkins_env.hw.calibration import (
     JointCalibration,
     load_calibration,
 )
-from jenkins_env.hw.calibration import main as calibrate_main
 from jenkins_env.hw.control_table import ARM_MODELS, CURRENT_POSITION_MODE, SERVO_IDS
 from jenkins_env.hw.emulator import BusEmulator, sine_motion
 from jenkins_env.hw.follower import DynamixelArm

@@ -6,6 +6,7 @@ import time
 
 import pytest
 
+from jenkins_env.commands.hw_scan import main as scan_main
 from jenkins_env.hw import protocol as p
 from jenkins_env.hw.bus import (
     BusError,
@@ -17,7 +18,6 @@ from jenkins_env.hw.bus import (
     ServoStatusError,
 )
 from jenkins_env.hw.emulator import BusEmulator
-from jenkins_env.hw.scan import main as scan_main
 
 LATENCY_MS = 100
 """Generous reply timeouts (~0.2 s): the emulator thread may wait for a busy CPU."""

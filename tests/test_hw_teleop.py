@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from jenkins_env.checkpoint import save_checkpoint
+from jenkins_env.commands.teleop import main as teleop_main
 from jenkins_env.constants import JOINT_NAMES
 from jenkins_env.decoders import fit_ridge
 from jenkins_env.encoders import AnalyticEncoder
@@ -22,7 +23,6 @@ from jenkins_env.hw.calibration import Calibration, JointCalibration, model_mid_
 from jenkins_env.hw.control_table import ARM_MODELS, SERVO_IDS
 from jenkins_env.hw.emulator import BusEmulator, sine_motion
 from jenkins_env.hw.teleop import DeferredInterrupt, make_envs, plant_of, run
-from jenkins_env.hw.teleop import main as teleop_main
 
 LEADER_POSE = np.array([0.0, -0.17, 0.09, 0.7, 0.0, -0.8])
 LATENCY_MS = 100

@@ -1,0 +1,42 @@
+"""Flags and steps that more than one command shares (one definition each)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from jenkins_env.commands.output import emit, fail
+
+
+def add_bus_flags(parser: argparse.ArgumentParser, baud_help: str | None = None) -> None:
+    """``--baud`` and ``--latency-ms`` of the commands that open a Dynamixel bus."""
+    from jenkins_env.hw.bus import DEFAULT_LATENCY_MS
+    from jenkins_env.hw.control_table import DEFAULT_BAUDRATE
+
+    parser.add_argument("--baud", type=int, default=DEFAULT_BAUDRATE, help=baud_help)
+    parser.add_argument(
+        "--latency-ms",
+        type=float,
+        default=DEFAULT_LATENCY_MS,
+        help="USB adapter latency timer; replies are awaited about twice this long",
+    )
+
+
+def progress_wanted(as_json: bool) -> bool:
+    """Progress bars only for a person at a terminal, never with ``--json``."""
+    return not as_json and sys.stderr.isatty()
+
+
+def error_message(error: BaseException) -> str:
+    """The message of an error, a ``KeyError``'s without the quotes ``str`` adds."""
+    return error.args[0] if isinstance(error, KeyError) and error.args else str(error)
+
+
+def report(work, as_json: bool, errors: tuple[type[BaseException], ...]) -> int:
+    """Run ``work()`` and print its result dict; an error among ``errors`` fails with exit 1."""
+    try:
+        result = work()
+    except errors as error:
+        return fail(error_message(error), as_json)
+    emit(result, as_json)
+    return 0
