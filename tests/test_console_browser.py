@@ -524,11 +524,6 @@ def held_push(driver, direction_deg):
 
 
 @pytest.mark.skipif(not (SHIPPED / "encoder.onnx").is_file(), reason="no shipped ONNX export yet")
-@pytest.mark.xfail(
-    strict=False,
-    reason="issue 13, open: the shipped models (encoder 0d35059, MLP 4b56a41) decode a held push "
-    "at 0.66-0.70 x the joystick's speed over 0.3-0.8 s; the acceptance is within 20 %",
-)
 def test_shipped_models_decode_a_held_push_at_the_joysticks_speed(browser, capsys):
     """Issue 13: a joystick pushed and held decodes, 0.3-0.8 s after the push, to a speed within
     20% of the joystick's (mean over eight directions), each in its direction; the cursor is the
