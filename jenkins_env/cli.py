@@ -29,28 +29,28 @@ COMMANDS: tuple[tuple[tuple[str, ...], str, str], ...] = (
     ),
     (
         ("eval", "decoder"),
-        "jenkins_env.decoders.evaluate",
+        "jenkins_env.commands.eval_decoder",
         "score a decoder checkpoint on held-out data",
     ),
     (
         ("eval", "encoder"),
-        "jenkins_env.encoders.evaluate",
+        "jenkins_env.commands.eval_encoder",
         "measure the encoder's stability and fidelity",
     ),
-    (("eval", "env"), "jenkins_env.evaluation.cli", "score a decoder on the closed-loop suite"),
+    (("eval", "env"), "jenkins_env.commands.eval_env", "score a decoder on the closed-loop suite"),
     (
         ("generate",),
-        "jenkins_env.evaluation.generate",
+        "jenkins_env.commands.generate",
         "write a synthetic session for a trajectory as NWB",
     ),
     (
         ("export-onnx",),
-        "jenkins_env.onnx_export",
+        "jenkins_env.commands.export_onnx",
         "export the streaming encoder and decoder to ONNX",
     ),
     (
         ("console",),
-        "jenkins_env.console.server",
+        "jenkins_env.commands.console",
         "serve the web console (joystick -> spikes in the browser)",
     ),
     (

@@ -1,4 +1,4 @@
-"""``jenkins export-onnx``: the streaming encoder step and the MLP decoder as ONNX graphs.
+"""The streaming encoder step and the MLP decoder as ONNX graphs (``jenkins export-onnx``).
 
 The files follow the browser contract in ``docs/architecture.md``:
 
@@ -15,7 +15,6 @@ must match torch / numpy to 1e-4, or the export fails.
 
 from __future__ import annotations
 
-import argparse
 import json
 import logging
 import warnings
@@ -25,7 +24,6 @@ import numpy as np
 import torch
 from torch import nn
 
-from jenkins_env.cli_output import add_json_flag, emit, fail
 from jenkins_env.constants import BIN_S, COUNT_CLASSES, LOOKAHEAD_BINS
 from jenkins_env.encoders.model import SpikeTransformer, empty_cache
 from jenkins_env.errors import JenkinsError
@@ -178,44 +176,35 @@ def check_decoder(decoder, path: Path, n_windows: int = 4) -> float:
     return worst
 
 
-def build_parser(prog: str) -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default="onnx", help="output folder (default: ./onnx)")
-    parser.add_argument("--encoder", default="transformer", help="transformer checkpoint or name")
-    parser.add_argument("--decoder", default="mlp", help="MLP decoder checkpoint or name")
-    add_json_flag(parser)
-    return parser
+def export_pair(encoder, decoder, out: Path) -> dict:
+    """Export the transformer ``encoder`` and the MLP ``decoder`` (names or folders) into ``out``.
 
-
-def main(argv: list[str], prog: str = "jenkins export-onnx") -> int:
-    args = build_parser(prog).parse_args(argv)
+    Refuses any other kind of model, and a pair whose unit counts differ.
+    """
     from jenkins_env.decoders import MLPDecoder, load_decoder
     from jenkins_env.encoders import TransformerEncoder, load_encoder
 
-    try:
-        encoder = load_encoder(args.encoder)
-        if not isinstance(encoder, TransformerEncoder):
-            raise JenkinsError(
-                f"{args.encoder!r} gave a {encoder.card['kind']} model; only the transformer "
-                "exports (train one with `jenkins train encoder`)"
-            )
-        decoder = load_decoder(args.decoder)
-        if not isinstance(decoder, MLPDecoder):
-            raise JenkinsError(f"{args.decoder} is not an MLP decoder; only the MLP exports")
-        if decoder.n_units != encoder.n_units:
-            raise JenkinsError(
-                f"the encoder has {encoder.n_units} units but the decoder {decoder.n_units}; "
-                "export a matching pair"
-            )
-        out = Path(args.out)
-        out.mkdir(parents=True, exist_ok=True)
-        result = {
-            "out": str(out),
-            "encoder": export_encoder(encoder.model, out, encoder.card),
-            "decoder": export_decoder(decoder, out),
-            "tolerance": TOLERANCE,
-        }
-    except (JenkinsError, KeyError, ValueError) as exc:
-        return fail(str(exc), args.json)
-    emit(result, args.json)
-    return 0
+    name = encoder
+    encoder = load_encoder(name)
+    if not isinstance(encoder, TransformerEncoder):
+        raise JenkinsError(
+            f"{name!r} gave a {encoder.card['kind']} model; only the transformer "
+            "exports (train one with `jenkins train encoder`)"
+        )
+    name = decoder
+    decoder = load_decoder(name)
+    if not isinstance(decoder, MLPDecoder):
+        raise JenkinsError(f"{name} is not an MLP decoder; only the MLP exports")
+    if decoder.n_units != encoder.n_units:
+        raise JenkinsError(
+            f"the encoder has {encoder.n_units} units but the decoder {decoder.n_units}; "
+            "export a matching pair"
+        )
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    return {
+        "out": str(out),
+        "encoder": export_encoder(encoder.model, out, encoder.card),
+        "decoder": export_decoder(decoder, out),
+        "tolerance": TOLERANCE,
+    }

@@ -12,6 +12,7 @@ from dataclasses import asdict, replace
 import numpy as np
 import pytest
 
+from jenkins_env.commands import console as console_command
 from jenkins_env.console import server as console_server
 from jenkins_env.console.recording import RECORDING_FORMAT, load_recording
 from jenkins_env.console.server import (
@@ -194,7 +195,7 @@ def test_vendored_onnxruntime_web_is_the_pinned_release_unmodified():
 
 
 def test_cli_refuses_a_missing_models_folder(tmp_path, capsys):
-    code = console_server.main(
+    code = console_command.main(
         ["--models", str(tmp_path / "nope"), "--json"], prog="jenkins console"
     )
     out = capsys.readouterr()
@@ -207,7 +208,7 @@ def test_cli_reports_a_busy_port(tmp_path, capsys):
         busy.bind(("127.0.0.1", 0))
         busy.listen()
         port = busy.getsockname()[1]
-        code = console_server.main(
+        code = console_command.main(
             ["--models", str(tmp_path), "--port", str(port)], prog="jenkins console"
         )
     assert code == 1

@@ -258,7 +258,7 @@ def test_training_beats_the_mean_on_held_out_trials(trained):
 
 
 def test_eval_command_reproduces_training_metrics(trained, tiny_nwb):
-    from jenkins_env.decoders.evaluate import main
+    from jenkins_env.commands.eval_decoder import main
 
     out, result = trained
     for name in DECODERS:
@@ -284,7 +284,7 @@ def wide_nwb(tmp_path_factory):
 
 
 def test_mismatched_checkpoint_is_refused(trained, wide_nwb, tmp_path):
-    from jenkins_env.decoders.evaluate import main
+    from jenkins_env.commands.eval_decoder import main
 
     out, _ = trained
     with pytest.raises(CheckpointError, match="n_units: the checkpoint expects 24, given 96"):
@@ -328,7 +328,7 @@ def test_shipped_decoders_load_and_refuse_other_unit_counts(name):
 
 
 def test_eval_decoder_rescores_a_shipped_card_on_the_embedded_session():
-    from jenkins_env.decoders.evaluate import main
+    from jenkins_env.commands.eval_decoder import main
 
     scored = _run(main, ["--decoder", "ridge", "--json"], prog="jenkins eval decoder")
     card = load_decoder("ridge").card

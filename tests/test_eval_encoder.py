@@ -121,10 +121,10 @@ def test_eval_encoder_command_reports_each_kind_of_the_held_out_split(tiny_nwb, 
     import io
 
     from jenkins_env.checkpoint import save_checkpoint
+    from jenkins_env.commands.eval_encoder import main
     from jenkins_env.data import read_session, split_session
     from jenkins_env.decoders import KalmanConfig, RidgeConfig, session_episodes
     from jenkins_env.encoders import AnalyticEncoder
-    from jenkins_env.encoders.evaluate import main
 
     session = read_session(tiny_nwb)
     parts = split_session(session)

@@ -155,7 +155,7 @@ def test_saved_episodes_read_back_through_the_data_reader(oracle_run):
 
 
 def test_cli_scores_saves_and_compares_with_a_baseline(suite, fitted, tmp_path, capsys):
-    from jenkins_env.evaluation.cli import main
+    from jenkins_env.commands.eval_env import main
 
     baseline = tmp_path / "oracle.json"
     args = ["--suite", "reach-v2", "--episodes", "1", "--encoder", str(fitted[0]), "--json"]
@@ -184,8 +184,8 @@ def test_a_stable_baselines3_model_trained_on_windows_runs_on_the_suite(suite):
 
 
 def test_generate_writes_a_session_the_reader_reads(fitted, tmp_path):
+    from jenkins_env.commands.generate import main
     from jenkins_env.data import read_session
-    from jenkins_env.evaluation.generate import main
 
     csv = tmp_path / "line.csv"
     csv.write_text("t,x,y\n0,0,0\n0.3,0.05,0.02\n")

@@ -90,7 +90,7 @@ def test_calibration_seeds_never_overlap_a_scoring_seed_or_each_other():
 
 
 def test_refit_checkpoint_loads_as_a_decoder_folder_and_repeats_exactly(suite, tmp_path, capsys):
-    from jenkins_env.evaluation.cli import main as eval_main
+    from jenkins_env.commands.eval_env import main as eval_main
     from jenkins_env.train.refit import main as refit_main
 
     out = tmp_path / "kalman-refit"
@@ -157,7 +157,7 @@ def test_refit_command_reports_an_unfittable_decoder_as_one_json_error(tmp_path,
 
 
 def test_gain_sweep_picks_the_best_gain_on_its_own_seeds_then_scores_the_suite(capsys):
-    from jenkins_env.evaluation.cli import main
+    from jenkins_env.commands.eval_env import main
 
     args = ["--decoder", "oracle", "--suite", "reach-v2", "--encoder", "analytic"]
     args += ["--episodes", "2", "--gain-sweep", "0.3,1", "--num-envs", "2", "--json"]

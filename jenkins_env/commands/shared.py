@@ -40,3 +40,20 @@ def report(work, as_json: bool, errors: tuple[type[BaseException], ...]) -> int:
         return fail(error_message(error), as_json)
     emit(result, as_json)
     return 0
+
+
+def add_suite_flags(parser: argparse.ArgumentParser, num_envs: int) -> None:
+    """``--encoder`` and ``--num-envs`` of the commands that run an evaluation suite."""
+    parser.add_argument(
+        "--encoder",
+        help="replace the suite's encoder (transformer | analytic | a folder); the suite is renamed",
+    )
+    parser.add_argument("--num-envs", type=int, default=num_envs, help="parallel env copies")
+
+
+def suite_for(name: str, encoder: str | None = None):
+    """The evaluation suite ``name``, its encoder replaced by ``encoder`` when one is given."""
+    from jenkins_env.evaluation.suite import get_suite
+
+    suite = get_suite(name)
+    return suite.with_env_kwargs(encoder=encoder) if encoder else suite

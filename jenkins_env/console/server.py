@@ -1,4 +1,4 @@
-"""``jenkins console``: serve the web console that runs the encoder in the browser.
+"""The web console's server (``jenkins console``): the page that runs the encoder in the browser.
 
 The page (``static/``) loads the exported ONNX encoder and decoder (``--models``, default the
 shipped ``models/onnx/``) into onnxruntime-web, which this server also serves: the release
@@ -16,10 +16,7 @@ decoded form leaves its root (``..``, ``%2e%2e``, symlinks out), is a 404.
 
 from __future__ import annotations
 
-import argparse
 import json
-import signal
-import sys
 import threading
 from dataclasses import asdict, replace
 from http import HTTPStatus
@@ -27,7 +24,6 @@ from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
 from urllib.parse import unquote, urlsplit
 
-from jenkins_env.cli_output import add_json_flag, emit, fail
 from jenkins_env.envs.config import EnvConfig
 from jenkins_env.envs.plant import cursor_limit_m
 from jenkins_env.filters import PAPER_DECAY
@@ -183,62 +179,3 @@ class ConsoleHandler(BaseHTTPRequestHandler):
         self.end_headers()
         if send_body:
             self.wfile.write(body)
-
-
-def _stop_on_sigterm(signum, frame):
-    raise KeyboardInterrupt
-
-
-def main(argv: list[str], prog: str) -> int:
-    parser = argparse.ArgumentParser(
-        prog=prog,
-        description="Serve the web console: a joystick drives the exported encoder in your browser.",
-    )
-    parser.add_argument("--host", default="127.0.0.1", help="address to bind (default: loopback)")
-    parser.add_argument("--port", type=int, default=8050, help="port (0 picks a free one)")
-    parser.add_argument(
-        "--models",
-        type=Path,
-        default=None,
-        help="folder from `jenkins export-onnx` (default: shipped)",
-    )
-    add_json_flag(parser)
-    args = parser.parse_args(argv)
-
-    models_dir = args.models if args.models is not None else default_models_dir()
-    if not models_dir.is_dir():
-        return fail(
-            f"models folder {models_dir} does not exist; write one with "
-            "`jenkins export-onnx --out DIR` and pass --models DIR",
-            args.json,
-        )
-    try:
-        server = ConsoleServer((args.host, args.port), models_dir)
-    except OSError as exc:
-        return fail(
-            f"cannot listen on {args.host}:{args.port} ({exc}); pass another --port", args.json
-        )
-
-    status = server.status()
-    if args.host not in ("127.0.0.1", "localhost", "::1"):
-        print(
-            f"warning: listening on {args.host}: other machines can load the console",
-            file=sys.stderr,
-        )
-    if not status["ort_installed"]:
-        print(
-            f"warning: onnxruntime-web is missing from {server.ort_dir}; run `{install_command()}`",
-            file=sys.stderr,
-        )
-    if status["missing_models"]:
-        print(f"warning: {models_dir} lacks {', '.join(status['missing_models'])}", file=sys.stderr)
-    print(f"jenkins console: open {server.url} (Ctrl-C stops)", file=sys.stderr, flush=True)
-    signal.signal(signal.SIGTERM, _stop_on_sigterm)
-    try:
-        server.serve_forever()
-    except KeyboardInterrupt:
-        pass
-    finally:
-        server.server_close()
-    emit({"url": server.url, "requests_served": server.requests_served, **status}, args.json)
-    return 0

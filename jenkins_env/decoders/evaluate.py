@@ -1,4 +1,4 @@
-"""``jenkins eval decoder``: score a decoder checkpoint on a split of an NWB session.
+"""A decoder's scores on a session (``jenkins eval decoder``): R² and gain, overall and per kind.
 
 R² is sklearn's ``r2_score`` (per velocity component, averaged uniformly) on hand velocity,
 over every bin of the split's trials, with the decoder reset at each trial start; gain is the
@@ -8,16 +8,9 @@ Both are also given per movement kind of the trials table (``per_kind``).
 
 from __future__ import annotations
 
-import argparse
-from pathlib import Path
-
 import numpy as np
 
-from jenkins_env.cli_output import add_json_flag, emit, fail
-from jenkins_env.errors import JenkinsError
 from jenkins_env.metrics import r2_per_dim, r2_score, velocity_gain
-
-SPLITS = ("test", "val", "train", "all")
 
 ALL_KINDS = "all"
 """The selection that pools every trial."""
@@ -59,43 +52,3 @@ def evaluate_decoder(decoder, session) -> dict:
             for kind, (rows, starts) in selections.items()
         },
     }
-
-
-def main(argv: list[str], prog: str) -> int:
-    parser = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
-    parser.add_argument(
-        "--nwb",
-        help="NWB session to score on (DANDI 000070 layout); default: the embedded synthetic one",
-    )
-    parser.add_argument(
-        "--decoder",
-        default="mlp",
-        help="checkpoint folder (e.g. DIR/mlp from `jenkins train decoder`) or a shipped "
-        "decoder: mlp, ridge, kalman (default: mlp)",
-    )
-    parser.add_argument(
-        "--split", choices=SPLITS, default="test", help="trials to score (default: test)"
-    )
-    add_json_flag(parser)
-    args = parser.parse_args(argv)
-
-    from jenkins_env.data import default_session_path, read_session, split_session
-    from jenkins_env.decoders.loading import load_decoder
-
-    try:
-        session = read_session(args.nwb or default_session_path(progress=not args.json))
-        decoder = load_decoder(args.decoder, n_units=session.n_units)
-        part = session if args.split == "all" else split_session(session)[args.split]
-    except (JenkinsError, OSError, ValueError) as exc:
-        return fail(str(exc), args.json)
-    result = {
-        "decoder": decoder.kind,
-        "checkpoint": str(args.decoder),
-        "nwb": args.nwb or Path(session.source).name,
-        "split": args.split,
-        **evaluate_decoder(decoder, part),
-        "same_data_as_training": decoder.card.get("training_data", {}).get("fingerprint")
-        == session.fingerprint,
-    }
-    emit(result, args.json)
-    return 0

@@ -1,4 +1,4 @@
-"""``jenkins eval encoder``: closed-loop stability and fidelity of an encoder on held-out movement.
+"""An encoder's closed-loop stability and fidelity on held-out movement (``jenkins eval encoder``).
 
 The look-ahead is the held-out (test-split) trials' hand velocity back to back, repeated
 to fill ``--seconds`` (default 600 s = 30,000 bins); ``--streams`` independent streams
@@ -13,18 +13,14 @@ held look-ahead (the current velocity repeated), scored per movement kind
 
 from __future__ import annotations
 
-import argparse
-import sys
 import time
 
 import numpy as np
 from tqdm import tqdm
 
-from jenkins_env.cli_output import add_json_flag, emit, fail
 from jenkins_env.encoders import stats
 from jenkins_env.encoders.kind_fidelity import held_lookahead, velocity_fidelity
 from jenkins_env.encoders.lookahead import lookahead_windows
-from jenkins_env.errors import JenkinsError
 
 STABILITY_BOUND = 0.25
 """Largest allowed relative deviation of a window's population rate from the data's."""
@@ -148,47 +144,3 @@ def evaluate_encoder(
         held = generate(encoder, held_lookahead(test.velocity), n_streams, seed, progress)
         result["velocity_fidelity"] = velocity_fidelity(loaded, test, held_out, held, session.bin_s)
     return result
-
-
-def build_parser(prog: str) -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
-    parser.add_argument(
-        "--encoder", default="transformer", help="transformer, analytic or a folder"
-    )
-    parser.add_argument(
-        "--decoders",
-        default="mlp,ridge,kalman",
-        help="comma-separated decoders (shipped names or folders) scored per movement kind "
-        "(default: mlp,ridge,kalman; 'none' skips)",
-    )
-    parser.add_argument("--nwb", help="NWB session (default: the embedded synthetic one)")
-    parser.add_argument("--seconds", type=float, default=600.0, help="length of the run (s)")
-    parser.add_argument("--streams", type=int, default=2, help="independent streams generated")
-    parser.add_argument("--seed", type=int, default=0)
-    add_json_flag(parser)
-    return parser
-
-
-def main(argv: list[str], prog: str = "jenkins eval encoder") -> int:
-    args = build_parser(prog).parse_args(argv)
-    from jenkins_env.data import default_session_path, read_session
-    from jenkins_env.encoders import load_encoder
-
-    try:
-        if not args.seconds > 0 or args.streams < 1:
-            raise ValueError("--seconds must be positive and --streams at least 1")
-        session = read_session(args.nwb or default_session_path())
-        encoder = load_encoder(args.encoder, n_units=session.n_units)
-        result = evaluate_encoder(
-            encoder,
-            session,
-            seconds=args.seconds,
-            n_streams=args.streams,
-            decoders=() if args.decoders == "none" else tuple(args.decoders.split(",")),
-            seed=args.seed,
-            progress=not args.json and sys.stderr.isatty(),
-        )
-    except (JenkinsError, ValueError, KeyError, FileNotFoundError) as exc:
-        return fail(str(exc), args.json)
-    emit(result, args.json)
-    return 0 if result["stability"]["within_bound"] else 1

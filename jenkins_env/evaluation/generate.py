@@ -1,4 +1,4 @@
-"""``jenkins generate``: synthetic spiking for a trajectory, written as an NWB session.
+"""Synthetic spiking for a trajectory, written as an NWB session (``jenkins generate``).
 
 Each trajectory (``center-out``: out to every target and back; ``circle``; ``all``: both; or
 a CSV of ``t, x, y`` rows in s and hand-space metres, as ``jenkins demo`` takes) is replayed
@@ -10,36 +10,12 @@ follower. Each trajectory becomes one trial of the file, in the DANDI 000070 lay
 
 from __future__ import annotations
 
-import argparse
-import sys
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 
-from jenkins_env.cli_output import add_json_flag, emit, fail
 from jenkins_env.constants import BIN_S
 from jenkins_env.errors import JenkinsError
-
-
-def build_parser(prog: str) -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
-    parser.add_argument(
-        "--encoder", default="transformer", help="transformer, analytic or a checkpoint folder"
-    )
-    parser.add_argument(
-        "--trajectory",
-        default="center-out",
-        help="center-out, circle, all, or a CSV file of t,x,y rows (s, hand m)",
-    )
-    parser.add_argument("--out", required=True, metavar="FILE.nwb", help="NWB file to write")
-    parser.add_argument("--seconds", type=float, help="cap on each trajectory's duration (s)")
-    parser.add_argument(
-        "--decoder", default="oracle", help="what drives the follower (see `jenkins eval env`)"
-    )
-    parser.add_argument("--seed", type=int, default=0, help="seed of the spike sampling")
-    add_json_flag(parser)
-    return parser
 
 
 def generate(
@@ -112,23 +88,3 @@ def generate(
             np.concatenate([t.decoded for t in traces]),
         ),
     }
-
-
-def main(argv: list[str], prog: str) -> int:
-    args = build_parser(prog).parse_args(argv)
-    try:
-        result = generate(
-            Path(args.out),
-            encoder=args.encoder,
-            trajectory=args.trajectory,
-            seconds=args.seconds,
-            decoder=args.decoder,
-            seed=args.seed,
-        )
-    except (JenkinsError, KeyError, ValueError) as error:
-        message = error.args[0] if isinstance(error, KeyError) and error.args else str(error)
-        return fail(message, args.json)
-    if not args.json:
-        print(f"wrote {result['out']}", file=sys.stderr)
-    emit(result, args.json)
-    return 0

@@ -1,7 +1,9 @@
 """``jenkins eval env``: score a decoder on a closed-loop suite, or build the leaderboard.
 
 Exit status 0 on success, 1 when a ``--baseline`` comparison finds a metric that got worse
-(so CI fails), 2 on bad arguments.
+(so CI fails), 2 on bad arguments. The scoring is :func:`jenkins_env.evaluation.runner.evaluate`,
+:func:`jenkins_env.evaluation.gain_sweep.gain_sweep` and
+:func:`jenkins_env.evaluation.leaderboard.run_leaderboard`.
 """
 
 from __future__ import annotations
@@ -10,14 +12,13 @@ import argparse
 import sys
 import time
 
-from jenkins_env.cli_output import add_json_flag, emit, fail
-from jenkins_env.errors import JenkinsError
+from jenkins_env.commands.output import add_json_flag, emit, fail
+from jenkins_env.commands.shared import add_suite_flags, error_message, progress_wanted, suite_for
 
 
 def build_parser(prog: str) -> argparse.ArgumentParser:
     from jenkins_env.evaluation.controllers import BUILTIN_DECODERS
     from jenkins_env.evaluation.runner import DEFAULT_NUM_ENVS
-    from jenkins_env.evaluation.suite import SUITES
 
     parser = argparse.ArgumentParser(
         prog=prog,
@@ -28,15 +29,9 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
         help=f"{' | '.join(BUILTIN_DECODERS)} | a checkpoint folder | a stable-baselines3 .zip "
         "| module:attr (an object with reset() and step(spike_counts) -> velocity, or a class)",
     )
-    parser.add_argument("--suite", default="reach-v2", help=f"one of {', '.join(SUITES)}")
+    parser.add_argument("--suite", default="reach-v2", help=f"one of {', '.join(_suites())}")
     parser.add_argument("--episodes", type=int, help="episodes per task (default: the suite's)")
-    parser.add_argument(
-        "--encoder",
-        help="replace the suite's encoder (transformer | analytic | a folder); the suite is renamed",
-    )
-    parser.add_argument(
-        "--num-envs", type=int, default=DEFAULT_NUM_ENVS, help="parallel env copies"
-    )
+    add_suite_flags(parser, num_envs=DEFAULT_NUM_ENVS)
     parser.add_argument("--save-episodes", metavar="FILE.nwb", help="write every episode as NWB")
     parser.add_argument("--report", metavar="FILE.json", help="write the full report here")
     parser.add_argument(
@@ -66,13 +61,10 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
     return parser
 
 
-def _suite(args):
-    from jenkins_env.evaluation.suite import get_suite
+def _suites():
+    from jenkins_env.evaluation.suite import SUITES
 
-    suite = get_suite(args.suite)
-    if args.encoder:
-        suite = suite.with_env_kwargs(encoder=args.encoder)
-    return suite
+    return SUITES
 
 
 def _leaderboard(args) -> int:
@@ -82,10 +74,10 @@ def _leaderboard(args) -> int:
         return fail("--leaderboard needs --out DIR", args.json, code=2)
     result = run_leaderboard(
         args.out,
-        suite=_suite(args),
+        suite=suite_for(args.suite, args.encoder),
         episodes=args.episodes,
         num_envs=args.num_envs,
-        progress=not args.json and sys.stderr.isatty(),
+        progress=progress_wanted(args.json),
     )
     emit(result, args.json)
     return 0
@@ -96,18 +88,20 @@ def _gain_sweep(args):
 
     return gain_sweep(
         args.decoder,
-        _suite(args),
+        suite_for(args.suite, args.encoder),
         parse_gains(args.gain_sweep),
         episodes=args.episodes,
         choice_episodes=args.gain_episodes,
         save_episodes=args.save_episodes,
         num_envs=args.num_envs,
-        progress=not args.json and sys.stderr.isatty(),
+        progress=progress_wanted(args.json),
     )
 
 
-def main(argv: list[str], prog: str) -> int:
+def main(argv: list[str], prog: str = "jenkins eval env") -> int:
     args = build_parser(prog).parse_args(argv)
+    from jenkins_env.errors import JenkinsError
+
     try:
         if args.leaderboard and args.gain_sweep:
             return fail("--gain-sweep scores one --decoder; leave out --leaderboard", args.json, 2)
@@ -124,18 +118,17 @@ def main(argv: list[str], prog: str) -> int:
         if sweep is None:
             report = evaluate(
                 args.decoder,
-                suite=_suite(args),
+                suite=suite_for(args.suite, args.encoder),
                 episodes=args.episodes,
                 save_episodes=args.save_episodes,
                 num_envs=args.num_envs,
-                progress=not args.json and sys.stderr.isatty(),
+                progress=progress_wanted(args.json),
             )
         else:
             report = sweep.report
         elapsed = time.perf_counter() - started
     except (JenkinsError, KeyError, ValueError) as error:
-        message = error.args[0] if isinstance(error, KeyError) and error.args else str(error)
-        return fail(message, args.json)
+        return fail(error_message(error), args.json)
     result = {
         "suite": report.suite_name,
         "decoder": report.decoder,

@@ -1,0 +1,58 @@
+"""``jenkins eval encoder``: closed-loop stability and fidelity of an encoder on held-out movement.
+
+The figures are :func:`jenkins_env.encoders.evaluate.evaluate_encoder`'s; the exit status
+is 1 when the run leaves the stability bound.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from jenkins_env.commands.output import add_json_flag, emit, fail
+from jenkins_env.commands.shared import progress_wanted
+
+
+def build_parser(prog: str) -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
+    parser.add_argument(
+        "--encoder", default="transformer", help="transformer, analytic or a folder"
+    )
+    parser.add_argument(
+        "--decoders",
+        default="mlp,ridge,kalman",
+        help="comma-separated decoders (shipped names or folders) scored per movement kind "
+        "(default: mlp,ridge,kalman; 'none' skips)",
+    )
+    parser.add_argument("--nwb", help="NWB session (default: the embedded synthetic one)")
+    parser.add_argument("--seconds", type=float, default=600.0, help="length of the run (s)")
+    parser.add_argument("--streams", type=int, default=2, help="independent streams generated")
+    parser.add_argument("--seed", type=int, default=0)
+    add_json_flag(parser)
+    return parser
+
+
+def main(argv: list[str], prog: str = "jenkins eval encoder") -> int:
+    args = build_parser(prog).parse_args(argv)
+    from jenkins_env.data import default_session_path, read_session
+    from jenkins_env.encoders import load_encoder
+    from jenkins_env.encoders.evaluate import evaluate_encoder
+    from jenkins_env.errors import JenkinsError
+
+    try:
+        if not args.seconds > 0 or args.streams < 1:
+            raise ValueError("--seconds must be positive and --streams at least 1")
+        session = read_session(args.nwb or default_session_path())
+        encoder = load_encoder(args.encoder, n_units=session.n_units)
+        result = evaluate_encoder(
+            encoder,
+            session,
+            seconds=args.seconds,
+            n_streams=args.streams,
+            decoders=() if args.decoders == "none" else tuple(args.decoders.split(",")),
+            seed=args.seed,
+            progress=progress_wanted(args.json),
+        )
+    except (JenkinsError, ValueError, KeyError, FileNotFoundError) as exc:
+        return fail(str(exc), args.json)
+    emit(result, args.json)
+    return 0 if result["stability"]["within_bound"] else 1

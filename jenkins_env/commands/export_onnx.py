@@ -1,0 +1,33 @@
+"""``jenkins export-onnx``: the streaming encoder step and the MLP decoder as ONNX graphs.
+
+The export and its parity checks are :func:`jenkins_env.onnx_export.export_pair`.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from jenkins_env.commands.output import add_json_flag, emit, fail
+
+
+def build_parser(prog: str) -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
+    parser.add_argument("--out", default="onnx", help="output folder (default: ./onnx)")
+    parser.add_argument("--encoder", default="transformer", help="transformer checkpoint or name")
+    parser.add_argument("--decoder", default="mlp", help="MLP decoder checkpoint or name")
+    add_json_flag(parser)
+    return parser
+
+
+def main(argv: list[str], prog: str = "jenkins export-onnx") -> int:
+    args = build_parser(prog).parse_args(argv)
+    from jenkins_env.errors import JenkinsError
+    from jenkins_env.onnx_export import export_pair
+
+    try:
+        result = export_pair(args.encoder, args.decoder, Path(args.out))
+    except (JenkinsError, KeyError, ValueError) as exc:
+        return fail(str(exc), args.json)
+    emit(result, args.json)
+    return 0

@@ -1,0 +1,55 @@
+"""``jenkins generate``: synthetic spiking for a trajectory, written as an NWB session.
+
+The session is :func:`jenkins_env.evaluation.generate.generate`'s.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from jenkins_env.commands.output import add_json_flag, emit, fail
+from jenkins_env.commands.shared import error_message
+
+
+def build_parser(prog: str) -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
+    parser.add_argument(
+        "--encoder", default="transformer", help="transformer, analytic or a checkpoint folder"
+    )
+    parser.add_argument(
+        "--trajectory",
+        default="center-out",
+        help="center-out, circle, all, or a CSV file of t,x,y rows (s, hand m)",
+    )
+    parser.add_argument("--out", required=True, metavar="FILE.nwb", help="NWB file to write")
+    parser.add_argument("--seconds", type=float, help="cap on each trajectory's duration (s)")
+    parser.add_argument(
+        "--decoder", default="oracle", help="what drives the follower (see `jenkins eval env`)"
+    )
+    parser.add_argument("--seed", type=int, default=0, help="seed of the spike sampling")
+    add_json_flag(parser)
+    return parser
+
+
+def main(argv: list[str], prog: str = "jenkins generate") -> int:
+    args = build_parser(prog).parse_args(argv)
+    from jenkins_env.errors import JenkinsError
+    from jenkins_env.evaluation.generate import generate
+
+    try:
+        result = generate(
+            Path(args.out),
+            encoder=args.encoder,
+            trajectory=args.trajectory,
+            seconds=args.seconds,
+            decoder=args.decoder,
+            seed=args.seed,
+        )
+    except (JenkinsError, KeyError, ValueError) as error:
+        return fail(error_message(error), args.json)
+    if not args.json:
+        print(f"wrote {result['out']}", file=sys.stderr)
+    emit(result, args.json)
+    return 0
