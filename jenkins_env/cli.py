@@ -16,7 +16,7 @@ COMMANDS: tuple[tuple[tuple[str, ...], str, str], ...] = (
     (("demo",), "jenkins_env.demo", "run the paper's loop headless on the shipped models"),
     (
         ("data",),
-        "jenkins_env.data.cli",
+        "jenkins_env.commands.data",
         "synthesise, inspect or fetch NWB sessions (synth, info, fetch)",
     ),
     (("train", "decoder"), "jenkins_env.train.decoder", "train the MLP, ridge and Kalman decoders"),
