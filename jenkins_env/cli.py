@@ -13,7 +13,7 @@ import sys
 
 # (words, module, one-line help). The longest matching word sequence wins.
 COMMANDS: tuple[tuple[tuple[str, ...], str, str], ...] = (
-    (("demo",), "jenkins_env.demo", "run the paper's loop headless on the shipped models"),
+    (("demo",), "jenkins_env.commands.demo", "run the paper's loop headless on the shipped models"),
     (
         ("data",),
         "jenkins_env.commands.data",

@@ -1,4 +1,4 @@
-"""``jenkins demo``: the loop end to end, headless, on the shipped weights.
+"""The demo (``jenkins demo``): the loop end to end, headless, on the shipped weights.
 
 A scripted path (centre-out reaches, a circle, or a CSV) is the simulated user's goal; the
 user's hand is the leader arm; the encoder turns the hand's planned velocity into spikes, the
@@ -22,7 +22,6 @@ evaluation metrics); for a circle or CSV, the tracking criterion of ``JenkinsTra
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 import time
@@ -30,9 +29,9 @@ from pathlib import Path
 
 import numpy as np
 
-from jenkins_env.cli_output import add_json_flag, emit, fail
 from jenkins_env.constants import BIN_S
 from jenkins_env.errors import JenkinsError
+from jenkins_env.jsonable import to_jsonable
 
 MOVE_S = 0.5
 HOLD_S = 1.0
@@ -40,44 +39,6 @@ HOLD_S = 1.0
 smoothing 0.1 s, the arm's servo about 0.04 s and the user's correction time 0.3 s."""
 CIRCLE = {"radius_m": 0.08, "period_s": 4.0, "ramp_s": 1.0}
 CIRCLE_TURNS = 2
-
-
-def build_parser(prog: str) -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default="demo_out", help="output folder (default: demo_out)")
-    parser.add_argument(
-        "--trajectory",
-        default="all",
-        help="center-out, circle, all (both, the default) or a CSV file of t,x,y rows (s, hand m)",
-    )
-    parser.add_argument(
-        "--seconds", type=float, help="cap on each trajectory's duration (s; default: all of it)"
-    )
-    parser.add_argument(
-        "--encoder", default="transformer", help="transformer, analytic or a folder"
-    )
-    parser.add_argument(
-        "--decoder", default="mlp", help="mlp, ridge, kalman, oracle, ppo or a folder"
-    )
-    parser.add_argument("--seed", type=int, default=0, help="seed of the first segment's episode")
-    parser.add_argument(
-        "--decay",
-        type=float,
-        help="cursor filter position decay (default: the env's 1 = exact integration; "
-        "the paper's filter: 0.95)",
-    )
-    parser.add_argument(
-        "--smoothing", type=float, help="cursor filter velocity smoothing time constant (s)"
-    )
-    parser.add_argument(
-        "--intention",
-        default="feedback",
-        choices=("feedback", "open_loop"),
-        help="feedback: the user steers the follower along the path (default); "
-        "open_loop: the hand replays the path as it is",
-    )
-    add_json_flag(parser)
-    return parser
 
 
 def read_csv_path(path: str | Path):
@@ -154,13 +115,15 @@ def reach_successes(path, follower: np.ndarray, times: np.ndarray, config) -> li
     return results
 
 
-def env_kwargs(args) -> dict:
-    """The env settings the demo's flags choose (the env's defaults otherwise)."""
-    kwargs = {"encoder": args.encoder, "intention": args.intention}
-    if args.decay is not None:
-        kwargs["decay"] = args.decay
-    if args.smoothing is not None:
-        kwargs["smoothing_s"] = args.smoothing
+def env_kwargs(
+    encoder: str, intention: str, decay: float | None = None, smoothing_s: float | None = None
+) -> dict:
+    """The env settings the demo runs with (the env's defaults where ``None``)."""
+    kwargs = {"encoder": encoder, "intention": intention}
+    if decay is not None:
+        kwargs["decay"] = decay
+    if smoothing_s is not None:
+        kwargs["smoothing_s"] = smoothing_s
     return kwargs
 
 
@@ -219,7 +182,27 @@ def log_to_rerun(log, trace: dict) -> None:
     log.end_episode()
 
 
-def run_demo(args, progress: bool) -> dict:
+def run_demo(
+    out,
+    *,
+    trajectory: str = "all",
+    seconds: float | None = None,
+    encoder: str = "transformer",
+    decoder: str = "mlp",
+    seed: int = 0,
+    decay: float | None = None,
+    smoothing_s: float | None = None,
+    intention: str = "feedback",
+    progress: bool = False,
+) -> dict:
+    """Run every path of ``trajectory`` (each capped at ``seconds``) and write the demo's files.
+
+    ``trajectory``: center-out, circle, all (both) or a CSV file of ``t, x, y`` rows;
+    ``encoder``, ``decoder``: names or folders; ``seed``: the first segment's episode seed;
+    ``decay``, ``smoothing_s``: the cursor filter (default: the env's); ``intention``:
+    ``feedback`` or ``open_loop``. Writes ``metrics.json``, ``demo.rrd`` and ``demo.png``
+    into ``out``; returns the metrics.
+    """
     import gymnasium as gym
     from tqdm import tqdm
 
@@ -227,27 +210,28 @@ def run_demo(args, progress: bool) -> dict:
     from jenkins_env.envs.rerun_logging import RerunLog
     from jenkins_env.evaluation.controllers import resolve_decoder
 
-    out = Path(args.out)
+    out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
     registration.register_envs()
     envs = gym.make_vec(
-        "JenkinsReach-v0", num_envs=1, vectorization_mode="vector_entry_point", **env_kwargs(args)
+        "JenkinsReach-v0",
+        num_envs=1,
+        vectorization_mode="vector_entry_point",
+        **env_kwargs(encoder, intention, decay, smoothing_s),
     )
     config = envs.unwrapped.config
-    runs = trajectories(args.trajectory, config)
+    runs = trajectories(trajectory, config)
     log = RerunLog(out / "demo.rrd", application_id="jenkins_demo")
     segments, traces = {}, {}
     try:
         controller = resolve_decoder(
-            args.decoder, n_units=envs.unwrapped.n_units, action_limit=config.action_limit
+            decoder, n_units=envs.unwrapped.n_units, action_limit=config.action_limit
         )
         for k, (label, path, duration) in enumerate(
             tqdm(runs, desc="demo", unit="path", disable=not progress, file=sys.stderr)
         ):
-            trace = run_segment(
-                envs, controller, label, path, _capped(duration, args.seconds), args.seed + k
-            )
+            trace = run_segment(envs, controller, label, path, _capped(duration, seconds), seed + k)
             if label == "center-out":
                 trace["hits"] = reach_successes(path, trace["follower"], trace["t"], config)
             else:
@@ -274,9 +258,9 @@ def run_demo(args, progress: bool) -> dict:
     count_total = sum(int(s["successes"].split("/")[1]) for s in segments.values())
     encoder_card = envs.unwrapped.encoder.card
     result = {
-        "trajectory": args.trajectory,
-        "encoder": encoder_card.get("kind", args.encoder),
-        "decoder": args.decoder,
+        "trajectory": trajectory,
+        "encoder": encoder_card.get("kind", encoder),
+        "decoder": decoder,
         "env": {key: getattr(config, key) for key in _SETTINGS},
         "seconds": len(every["t"]) * BIN_S,
         **velocity_scores(every),
@@ -292,8 +276,6 @@ def run_demo(args, progress: bool) -> dict:
         "recording": str(out / "demo.rrd"),
         "figure": str(figure_path),
     }
-    from jenkins_env.cli_output import to_jsonable
-
     (out / "metrics.json").write_text(
         json.dumps(to_jsonable(result), indent=2, sort_keys=True) + "\n"
     )
@@ -402,15 +384,3 @@ def _capped(duration: float, seconds: float | None) -> float:
 
 def _rms(error: np.ndarray) -> float:
     return float(np.sqrt(np.mean(np.sum(error**2, axis=-1))))
-
-
-def main(argv: list[str], prog: str = "jenkins demo") -> int:
-    args = build_parser(prog).parse_args(argv)
-    if args.seconds is not None and not args.seconds > 0:
-        return fail(f"--seconds must be positive, got {args.seconds}", args.json)
-    try:
-        result = run_demo(args, progress=not args.json and sys.stderr.isatty())
-    except (JenkinsError, ValueError, FileNotFoundError) as exc:
-        return fail(str(exc), args.json)
-    emit(result, args.json)
-    return 0

@@ -4,7 +4,7 @@ import json
 
 import numpy as np
 
-from jenkins_env import demo
+from jenkins_env.commands import demo
 
 
 def _run(argv, capsys):

@@ -1,0 +1,75 @@
+"""``jenkins demo``: the loop end to end, headless, on the shipped weights.
+
+The run is :func:`jenkins_env.demo.run_demo`; its module docstring says what the metrics mean.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from jenkins_env.commands.output import add_json_flag, emit, fail
+from jenkins_env.commands.shared import progress_wanted
+
+
+def build_parser(prog: str) -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
+    parser.add_argument("--out", default="demo_out", help="output folder (default: demo_out)")
+    parser.add_argument(
+        "--trajectory",
+        default="all",
+        help="center-out, circle, all (both, the default) or a CSV file of t,x,y rows (s, hand m)",
+    )
+    parser.add_argument(
+        "--seconds", type=float, help="cap on each trajectory's duration (s; default: all of it)"
+    )
+    parser.add_argument(
+        "--encoder", default="transformer", help="transformer, analytic or a folder"
+    )
+    parser.add_argument(
+        "--decoder", default="mlp", help="mlp, ridge, kalman, oracle, ppo or a folder"
+    )
+    parser.add_argument("--seed", type=int, default=0, help="seed of the first segment's episode")
+    parser.add_argument(
+        "--decay",
+        type=float,
+        help="cursor filter position decay (default: the env's 1 = exact integration; "
+        "the paper's filter: 0.95)",
+    )
+    parser.add_argument(
+        "--smoothing", type=float, help="cursor filter velocity smoothing time constant (s)"
+    )
+    parser.add_argument(
+        "--intention",
+        default="feedback",
+        choices=("feedback", "open_loop"),
+        help="feedback: the user steers the follower along the path (default); "
+        "open_loop: the hand replays the path as it is",
+    )
+    add_json_flag(parser)
+    return parser
+
+
+def main(argv: list[str], prog: str = "jenkins demo") -> int:
+    args = build_parser(prog).parse_args(argv)
+    if args.seconds is not None and not args.seconds > 0:
+        return fail(f"--seconds must be positive, got {args.seconds}", args.json)
+    from jenkins_env.demo import run_demo
+    from jenkins_env.errors import JenkinsError
+
+    try:
+        result = run_demo(
+            args.out,
+            trajectory=args.trajectory,
+            seconds=args.seconds,
+            encoder=args.encoder,
+            decoder=args.decoder,
+            seed=args.seed,
+            decay=args.decay,
+            smoothing_s=args.smoothing,
+            intention=args.intention,
+            progress=progress_wanted(args.json),
+        )
+    except (JenkinsError, ValueError, FileNotFoundError) as exc:
+        return fail(str(exc), args.json)
+    emit(result, args.json)
+    return 0
