@@ -10,14 +10,9 @@ from jenkins_env.encoders.model import SpikeTransformer, TransformerConfig, empt
 from jenkins_env.encoders.ring_stepper import EXP_SAFE_SCORE, FoldedWeights, RingStepper
 from jenkins_env.encoders.sampling import sample_counts
 from jenkins_env.errors import CheckpointError
-from jenkins_env.train.encoder import (
-    TokenStream,
-    TrainConfig,
-    evaluate,
-    marginal_log_probs,
-    train_transformer,
-)
+from jenkins_env.train.encoder import TrainConfig, train_transformer
 from jenkins_env.train.encoder import free_run_deviation as evaluate_free_run
+from jenkins_env.train.tokens import TokenStream, evaluate, marginal_log_probs
 
 N_UNITS = 12
 
@@ -253,6 +248,29 @@ def test_sampling_is_inverse_cdf_with_one_uniform_per_unit():
     check = np.random.default_rng(0)
     check.random(4000)
     assert rng.random() == check.random()
+
+
+@pytest.mark.parametrize("streams", [1, 5])
+def test_analytic_class_probs_and_sampling_are_the_reference_bits(streams):
+    from jenkins_env.encoders.analytic import (
+        CountClassProbs,
+        count_class_probs,
+        sample_class_major,
+    )
+
+    rng = np.random.default_rng(0)
+    alpha = np.concatenate([np.zeros(5), rng.uniform(1e-7, 3.0, 43)])  # Poisson and NB units
+    fast = CountClassProbs(alpha)
+    for scale in (1e-4, 0.05, 0.5, 3.0, 40.0):
+        rate = rng.exponential(scale, (streams, len(alpha)))
+        reference, probs = count_class_probs(rate, alpha), fast(rate)
+        assert probs.shape == reference.shape and probs.dtype == reference.dtype
+        np.testing.assert_array_equal(probs, reference)  # bit for bit: no tolerance
+        seeds = [np.random.default_rng(i) for i in range(streams)]
+        again = [np.random.default_rng(i) for i in range(streams)]
+        np.testing.assert_array_equal(
+            sample_class_major(probs, seeds), sample_counts(reference, again)
+        )
 
 
 def test_step_rejects_bad_input():

@@ -9,12 +9,15 @@ The weights come from a ridge-regularised Poisson GLM solved by Newton steps (IR
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import torch
 
 from jenkins_env.checkpoint import Checkpoint
 from jenkins_env.constants import BIN_S, COUNT_CLASSES, LOOKAHEAD_BINS
 from jenkins_env.encoders.base import Encoder
+from jenkins_env.encoders.sampling import check_rngs
 
 KIND = "encoder/analytic"
 N_BASIS = 5
@@ -22,6 +25,11 @@ N_BASIS = 5
 
 def lead_basis(n_basis: int = N_BASIS, bins: int = LOOKAHEAD_BINS) -> np.ndarray:
     """Raised-cosine bumps (n_basis, bins) tiling the look-ahead, each summing to one."""
+    return _lead_basis(n_basis, bins).copy()
+
+
+@functools.cache
+def _lead_basis(n_basis: int, bins: int) -> np.ndarray:
     centres = np.linspace(0, bins - 1, n_basis)
     width = (bins - 1) / max(n_basis - 1, 1)
     t = np.arange(bins)[None, :]
@@ -33,7 +41,7 @@ def lead_basis(n_basis: int = N_BASIS, bins: int = LOOKAHEAD_BINS) -> np.ndarray
 def tuning_features(lookahead: np.ndarray, velocity_std: np.ndarray) -> np.ndarray:
     """Features (N, 3 * n_basis + 1) of look-aheads (N, 40, 2) m/s; the last column is 1."""
     v = np.asarray(lookahead, dtype=np.float64) / velocity_std
-    basis = lead_basis(bins=v.shape[1])
+    basis = _lead_basis(N_BASIS, v.shape[1])
     vel = np.einsum("kt,ntd->nkd", basis, v).reshape(len(v), -1)
     speed = basis @ np.linalg.norm(v, axis=2).T
     return np.concatenate([vel, speed.T, np.ones((len(v), 1))], axis=1)
@@ -96,6 +104,56 @@ def count_class_probs(rate: np.ndarray, alpha: np.ndarray) -> np.ndarray:
     return probs
 
 
+class CountClassProbs:
+    """:func:`count_class_probs` for one ``alpha``: the same bits, in class-major memory.
+
+    The per-unit constants are computed once, and each class is one contiguous row of
+    units, so every operation runs over all units at once: the ratio of successive class
+    probabilities (``rate / (k + 1)`` for a Poisson unit, ``(k + r) / (k + 1) * p`` for a
+    negative-binomial one), their running product in order, and the sum of the first 8
+    classes in the order numpy's pairwise sum adds 8 numbers (a test compares the two).
+    The result is a (..., U, 9) view of a (9, ..., U) array.
+    """
+
+    def __init__(self, alpha: np.ndarray):
+        alpha = np.asarray(alpha, dtype=np.float64)
+        self.poisson = alpha < 1e-6
+        self.r = np.where(self.poisson, 1.0, 1.0 / np.maximum(alpha, 1e-6))
+        ks = np.arange(COUNT_CLASSES - 2)
+        self.divisors = (ks + 1).astype(np.float64)[:, None, None]
+        self.growth = np.stack([(k + self.r) / (k + 1) for k in ks])[:, None]  # (7, 1, U)
+
+    def __call__(self, rate: np.ndarray) -> np.ndarray:
+        poisson, r = self.poisson, self.r
+        rate = np.asarray(rate, dtype=np.float64).reshape(-1, len(r))
+        classes = np.empty((COUNT_CLASSES, *rate.shape))
+        classes[0] = np.where(poisson, np.exp(-rate), (r / (r + rate)) ** r)
+        p_keep = np.where(poisson, 0.0, rate / (r + rate))
+        ratios = classes[1:-1]
+        np.multiply(self.growth, p_keep, out=ratios)
+        np.divide(rate, self.divisors, out=ratios, where=poisson)
+        c = classes
+        for k in range(1, COUNT_CLASSES - 1):
+            c[k] *= c[k - 1]
+        below = ((c[0] + c[1]) + (c[2] + c[3])) + ((c[4] + c[5]) + (c[6] + c[7]))
+        np.maximum(np.subtract(1.0, below, out=below), 0.0, out=below)
+        np.minimum(below, 1.0, out=c[-1])
+        return classes.transpose(1, 2, 0)
+
+
+def sample_class_major(probs: np.ndarray, rngs) -> np.ndarray:
+    """:func:`jenkins_env.encoders.sampling.sample_counts` on a class-major ``probs`` view.
+
+    The same draws and the same comparisons (the running sum over the classes is the
+    same sequence of additions), so the same counts, without a per-unit inner loop.
+    """
+    classes = probs.transpose(2, 0, 1)  # (classes, streams, units)
+    check_rngs(rngs, classes.shape[1])
+    cdf = np.add.accumulate(classes[:-1], axis=0)
+    uniforms = np.stack([rng.random(classes.shape[2]) for rng in rngs])
+    return np.add.reduce(uniforms >= cdf, axis=0, dtype=np.int64)
+
+
 class AnalyticEncoder(Encoder):
     """Velocity-tuned negative-binomial units with a learned look-ahead lead (no history)."""
 
@@ -104,6 +162,7 @@ class AnalyticEncoder(Encoder):
         self.weights = np.asarray(weights, dtype=np.float64)
         self.alpha = np.asarray(alpha, dtype=np.float64)
         self.velocity_std = np.asarray(velocity_std, dtype=np.float64)
+        self._class_probs_of = CountClassProbs(self.alpha)
 
     @classmethod
     def fit(cls, counts, velocity, trial_starts=None, *, ridge: float = 1.0, card=None):
@@ -166,4 +225,7 @@ class AnalyticEncoder(Encoder):
         """Nothing to clear: the rates depend on the look-ahead only."""
 
     def _class_probs(self, prev_counts: np.ndarray, lookahead: np.ndarray) -> np.ndarray:
-        return count_class_probs(self.rates(lookahead), self.alpha)
+        return self._class_probs_of(self.rates(lookahead))
+
+    def _sample(self, probs: np.ndarray, rngs) -> np.ndarray:
+        return sample_class_major(probs, rngs)
