@@ -17,6 +17,7 @@ Works on any trailing shape, e.g. ``(n_envs, 2)``.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -56,7 +57,7 @@ class CursorFilterConfig:
         if not (math.isfinite(self.dt) and self.dt > 0):
             raise ValueError(f"dt must be a positive number of seconds, got {self.dt}")
 
-    @property
+    @functools.cached_property
     def alpha(self) -> float:
         """The smoother's weight on its previous velocity per bin."""
         return math.exp(-self.dt / self.smoothing_s) if self.smoothing_s > 0 else 0.0
@@ -88,11 +89,26 @@ def advance(config: CursorFilterConfig, position, smoothed, velocity):
     """One bin of the filter from state ``(position, smoothed)``: the next ``(position, smoothed)``.
 
     The one implementation of the update, shared by :class:`CursorFilter` and by the simulated
-    user's forward model of it.
+    user's forward model of it (:func:`advance_positions` repeats its position update).
     """
     alpha = config.alpha
     smoothed = alpha * smoothed + (1.0 - alpha) * config.gain * np.asarray(velocity, dtype=float)
-    position = np.clip(
-        config.decay * position + smoothed * config.dt, -config.limit_m, config.limit_m
-    )
+    limit = config.limit_m
+    position = np.minimum(np.maximum(config.decay * position + smoothed * config.dt, -limit), limit)
     return position, smoothed
+
+
+def advance_positions(config: CursorFilterConfig, position, smoothed_velocities) -> np.ndarray:
+    """The position (2,) after one bin per smoothed velocity (2,) in ``smoothed_velocities``.
+
+    :func:`advance`'s position update (``clip(decay * p + v_s * dt)``) repeated, computed
+    per axis on Python floats: the same operations on the same float64 values, so the same
+    bits, at a fraction of the cost of numpy calls on two numbers.
+    """
+    decay, dt, limit = config.decay, config.dt, config.limit_m
+    x, y = np.asarray(position, dtype=float).tolist()
+    for smoothed in smoothed_velocities:
+        sx, sy = smoothed.tolist()
+        x = min(max(decay * x + sx * dt, -limit), limit)
+        y = min(max(decay * y + sy * dt, -limit), limit)
+    return np.array([x, y])

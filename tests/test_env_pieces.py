@@ -83,6 +83,22 @@ def test_cursor_filter_integrates_smooths_leaks_and_bounds():
         CursorFilterConfig(smoothing_s=-1.0)
 
 
+def test_the_forward_models_positions_are_the_filters_bits():
+    from jenkins_env.filters import advance, advance_positions
+
+    rng = np.random.default_rng(0)
+    for config in (
+        CursorFilterConfig(smoothing_s=0.1),
+        CursorFilterConfig(decay=0.95, limit_m=0.03),
+    ):
+        start = rng.normal(0.0, 0.02, 2)
+        position, smoothed, velocities = start, rng.normal(0.0, 0.3, 2), []
+        for command in rng.normal(0.0, 0.5, (12, 2)):
+            position, smoothed = advance(config, position, smoothed, command)
+            velocities.append(smoothed)
+        assert advance_positions(config, start, velocities).tobytes() == position.tobytes()
+
+
 def test_open_loop_replays_the_reference_exactly():
     user, _ = _user("open_loop")
     step = user.step(0.3, follower=np.array([0.05, 0.05]))

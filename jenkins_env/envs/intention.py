@@ -26,6 +26,8 @@ intends no correction, so its hand comes to rest.
 
 from __future__ import annotations
 
+import itertools
+import math
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -33,7 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from jenkins_env.constants import BIN_S, LOOKAHEAD_BINS
-from jenkins_env.filters import CursorFilterConfig, advance
+from jenkins_env.filters import CursorFilterConfig, advance, advance_positions
 
 Path2D = Callable[[np.ndarray], np.ndarray]
 """A path: times (n,) in seconds -> positions (n, 2) in metres. It may also have
@@ -47,7 +49,7 @@ DERIVATIVE_STEP_S = 1e-3
 
 def minimum_jerk(s: np.ndarray) -> np.ndarray:
     """The minimum-jerk profile ``10 s^3 - 15 s^4 + 6 s^5`` on ``s`` clipped to [0, 1]."""
-    s = np.clip(s, 0.0, 1.0)
+    s = np.minimum(np.maximum(s, 0.0), 1.0)
     return s**3 * (10.0 + s * (-15.0 + 6.0 * s))
 
 
@@ -75,7 +77,7 @@ def correction(
     comes to rest at zero after ``horizon_s`` (zero beyond). Returns three (len(tau), 2) arrays.
     """
     T = float(horizon_s)
-    s = np.clip(np.asarray(tau, dtype=float) / T, 0.0, 1.0)
+    s = np.minimum(np.maximum(np.asarray(tau, dtype=float) / T, 0.0), 1.0)
     weights = np.stack([error, rate * T, acceleration * T * T])  # (3, 2)
     powers = np.vander(s, 6, increasing=True)  # (len(tau), 6)
     value, rate, acceleration = (
@@ -159,7 +161,8 @@ class Intention:
         self.dt = float(dt)
         self.delay_bins = int(round(config.visual_delay_s / self.dt))
         self._offsets = np.arange(lookahead_bins + 1) * self.dt
-        self._around_next = self.dt + np.array([-DERIVATIVE_STEP_S, 0.0, DERIVATIVE_STEP_S])
+        around_next = self.dt + np.array([-DERIVATIVE_STEP_S, 0.0, DERIVATIVE_STEP_S])
+        self._around_now_and_next = np.concatenate([around_next - self.dt, around_next])
         self.reference: Path2D | None = None
         self.hand = np.zeros(2)
         self.velocity = np.zeros(2)
@@ -199,20 +202,23 @@ class Intention:
             plan = reference + self._correct(t_s, reference, predicted)
             lookahead = (plan[1:] - self.cursor_filter.decay * plan[:-1]) / self.dt
         limit = self.config.velocity_limit
-        np.clip(lookahead, -limit, limit, out=lookahead)
+        np.minimum(np.maximum(lookahead, -limit, out=lookahead), limit, out=lookahead)
         bound = self.config.hand_limit_m
-        hand = np.clip(self.hand + lookahead[0] * self.dt, -bound, bound)
+        hand = np.minimum(np.maximum(self.hand + lookahead[0] * self.dt, -bound), bound)
         lookahead[0] = (hand - self.hand) / self.dt
         self.hand = hand
         self._remember(lookahead[0])
         return IntentionStep(lookahead, hand.copy(), predicted.copy(), seen.copy())
 
     def _predict_cursor(self, seen: np.ndarray) -> np.ndarray:
-        """The forward model: the seen follower advanced by the user's own commands since."""
-        position, smoothed = seen, self._smoothed[0]
-        for command in self._commands:
-            position, smoothed = advance(self.cursor_filter, position, smoothed, command)
-        return position
+        """The forward model: the seen follower advanced by the user's own commands since.
+
+        ``_smoothed[i + 1]`` is the filter velocity after ``_commands[i]`` (see
+        :meth:`_remember`), so only the position update is left to repeat.
+        """
+        return advance_positions(
+            self.cursor_filter, seen, itertools.islice(self._smoothed, 1, None)
+        )
 
     def _correct(self, t_s: float, reference: np.ndarray, predicted: np.ndarray) -> np.ndarray:
         """(LOOKAHEAD_BINS + 1, 2): the planned offset from the reference, from now on.
@@ -222,7 +228,7 @@ class Intention:
         ref_velocity, ref_acceleration = self._reference_derivatives(t_s)
         error = predicted - reference[0]
         at_rest = not np.any(reference[1] - reference[0])
-        if at_rest and np.linalg.norm(error) <= self.config.deadzone_m:
+        if at_rest and math.sqrt(error @ error) <= self.config.deadzone_m:  # np.linalg.norm
             error = np.zeros(2)
         remaining = getattr(self.reference, "remaining_s", lambda t: 0.0)(t_s)
         horizon = max(remaining, self.config.correction_s)
@@ -240,7 +246,7 @@ class Intention:
     def _reference_derivatives(self, t_s: float) -> tuple[np.ndarray, np.ndarray]:
         """The reference's velocity and acceleration (2, 2) now and one bin ahead (central differences)."""
         h = DERIVATIVE_STEP_S
-        times = t_s + np.concatenate([self._around_next - self.dt, self._around_next])
+        times = t_s + self._around_now_and_next
         points = self.reference(times).reshape(2, 3, 2)
         velocity = (points[:, 2] - points[:, 0]) / (2 * h)
         acceleration = (points[:, 2] - 2 * points[:, 1] + points[:, 0]) / (h * h)
