@@ -67,3 +67,67 @@ def test_track_vector_env():
     _, info = vec.reset(seed=0)
     assert vec.config.task == "track" and list(info["phase"]) == ["ramp", "ramp"]
     vec.close()
+
+
+def _run(vec, steps, seed=5):
+    """Every observation, reward, flag and info of ``steps`` steps of ``vec`` (noisy actions)."""
+    observations, infos = vec.reset(seed=seed)
+    out = [(observations, infos)]
+    for t in range(steps):
+        actions = np.asarray(infos["intended_velocity"]) + 0.2 * np.sin(t + np.arange(2))
+        result = vec.step(actions)
+        infos = result[4]
+        out.append(result)
+    vec.close()
+    return out
+
+
+def _assert_same(a, b):
+    if isinstance(a, (tuple, list)):
+        assert len(a) == len(b)
+        for x, y in zip(a, b, strict=True):
+            _assert_same(x, y)
+    elif isinstance(a, dict):
+        assert list(a) == list(b)
+        for key in a:
+            _assert_same(a[key], b[key])
+    else:
+        a, b = np.asarray(a), np.asarray(b)
+        assert a.dtype == b.dtype and a.shape == b.shape
+        if a.dtype == object:
+            assert a.tolist() == b.tolist()
+        else:
+            assert a.tobytes() == b.tobytes()
+
+
+def test_worker_processes_give_the_same_numbers_as_one_process():
+    n, steps = 5, 30  # every copy ends an episode and autoresets at least once
+    one = _run(JenkinsVectorEnv(n, **KWARGS), steps)
+    vec = JenkinsVectorEnv(n, workers=3, **KWARGS)
+    assert vec.workers == 3
+    with pytest.raises(AttributeError, match="workers=3"):
+        vec.loops  # noqa: B018 - the copies live in other processes
+    _assert_same(_run(vec, steps), one)
+    assert JenkinsVectorEnv(2, workers="auto", **KWARGS).workers <= 2
+    with pytest.raises(ValueError, match="workers must be"):
+        JenkinsVectorEnv(2, workers=0, **KWARGS)
+
+
+def test_a_workers_bad_action_names_its_env():
+    vec = JenkinsVectorEnv(3, workers=2, **KWARGS)
+    vec.reset(seed=0)
+    with pytest.raises(ValueError, match="env 2: action must be finite"):
+        vec.step(np.array([[0.0, 0.0], [0.0, 0.0], [np.nan, 0.0]]))
+    vec.close()
+
+
+def test_batched_infos_are_gymnasiums():
+    from jenkins_env.envs.vector import _add_infos, batch_infos
+
+    env = gym.make("JenkinsReach-v0", **KWARGS)
+    infos = [env.reset(seed=s)[1] for s in range(3)]
+    infos.append(env.step(np.array([0.1, 0.0]))[4])
+    _assert_same(batch_infos(infos), _add_infos(infos))
+    infos[1] = {**infos[1], "t": 1}  # a copy whose value type differs: gymnasium's casting
+    _assert_same(batch_infos(infos), _add_infos(infos))
+    env.close()
