@@ -19,12 +19,20 @@ COMMANDS: tuple[tuple[tuple[str, ...], str, str], ...] = (
         "jenkins_env.commands.data",
         "synthesise, inspect or fetch NWB sessions (synth, info, fetch)",
     ),
-    (("train", "decoder"), "jenkins_env.train.decoder", "train the MLP, ridge and Kalman decoders"),
-    (("train", "encoder"), "jenkins_env.train.encoder", "train the transformer encoder"),
-    (("train", "ppo"), "jenkins_env.train.ppo", "train a stable-baselines3 PPO agent on the env"),
+    (
+        ("train", "decoder"),
+        "jenkins_env.commands.train_decoder",
+        "train the MLP, ridge and Kalman decoders",
+    ),
+    (("train", "encoder"), "jenkins_env.commands.train_encoder", "train the transformer encoder"),
+    (
+        ("train", "ppo"),
+        "jenkins_env.commands.train_ppo",
+        "train a stable-baselines3 PPO agent on the env",
+    ),
     (
         ("train", "refit"),
-        "jenkins_env.train.refit",
+        "jenkins_env.commands.train_refit",
         "recalibrate a decoder on closed-loop data (ReFIT)",
     ),
     (

@@ -13,7 +13,7 @@ def test_help_lists_every_command(capsys):
 
 def test_longest_command_wins():
     words, module, rest = resolve(["train", "decoder", "--epochs", "2"])
-    assert words == ("train", "decoder") and module == "jenkins_env.train.decoder"
+    assert words == ("train", "decoder") and module == "jenkins_env.commands.train_decoder"
     assert rest == ["--epochs", "2"]
 
 

@@ -225,7 +225,7 @@ def test_config_validation():
 
 @pytest.fixture(scope="module")
 def trained(tiny_nwb, tmp_path_factory):
-    from jenkins_env.train.decoder import main
+    from jenkins_env.commands.train_decoder import main
 
     out = tmp_path_factory.mktemp("decoders")
     return out, _run(
@@ -298,7 +298,7 @@ def test_mismatched_checkpoint_is_refused(trained, wide_nwb, tmp_path):
 
 
 def test_same_command_trains_on_another_unit_count(wide_nwb, tmp_path):
-    from jenkins_env.train.decoder import main
+    from jenkins_env.commands.train_decoder import main
 
     argv = ["--nwb", str(wide_nwb), "--out", str(tmp_path / "out"), "--epochs", "1", "--json"]
     assert _run(main, argv)["n_units"] == 96

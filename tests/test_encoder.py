@@ -10,14 +10,9 @@ from jenkins_env.encoders.model import SpikeTransformer, TransformerConfig, empt
 from jenkins_env.encoders.ring_stepper import EXP_SAFE_SCORE, FoldedWeights, RingStepper
 from jenkins_env.encoders.sampling import sample_counts
 from jenkins_env.errors import CheckpointError
-from jenkins_env.train.encoder import (
-    TokenStream,
-    TrainConfig,
-    evaluate,
-    marginal_log_probs,
-    train_transformer,
-)
+from jenkins_env.train.encoder import TrainConfig, train_transformer
 from jenkins_env.train.encoder import free_run_deviation as evaluate_free_run
+from jenkins_env.train.tokens import TokenStream, evaluate, marginal_log_probs
 
 N_UNITS = 12
 

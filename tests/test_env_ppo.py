@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-from jenkins_env.train import ppo
+from jenkins_env.commands import train_ppo as ppo
 
 
 @pytest.mark.slow

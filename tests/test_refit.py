@@ -91,7 +91,7 @@ def test_calibration_seeds_never_overlap_a_scoring_seed_or_each_other():
 
 def test_refit_checkpoint_loads_as_a_decoder_folder_and_repeats_exactly(suite, tmp_path, capsys):
     from jenkins_env.commands.eval_env import main as eval_main
-    from jenkins_env.train.refit import main as refit_main
+    from jenkins_env.commands.train_refit import main as refit_main
 
     out = tmp_path / "kalman-refit"
     common = ["--suite", "reach-v2", "--encoder", "analytic", "--num-envs", "4", "--json"]
@@ -148,7 +148,7 @@ def test_a_decoder_that_cannot_be_refit_gets_one_clear_error(suite, decoder, nam
 
 
 def test_refit_command_reports_an_unfittable_decoder_as_one_json_error(tmp_path, capsys):
-    from jenkins_env.train.refit import main
+    from jenkins_env.commands.train_refit import main
 
     args = ["--decoder", "random", "--out", str(tmp_path / "x"), "--no-original", "--json"]
     assert main(args, "jenkins train refit") == 1

@@ -1,4 +1,4 @@
-"""``jenkins train encoder``: fit the transformer (or the analytic) encoder to an NWB session.
+"""Fit the transformer (or the analytic) encoder to an NWB session (``jenkins train encoder``).
 
 The transformer learns next-bin count classes from (previous counts, 40-bin look-ahead)
 tokens with cross-entropy, on windows of ``2 * context`` bins drawn at random from the
@@ -18,11 +18,9 @@ the same work on a busy shared machine; on a GPU they are wall-clock minutes.
 
 from __future__ import annotations
 
-import argparse
 import math
 import os
 import platform
-import sys
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -31,16 +29,16 @@ import numpy as np
 import torch
 from torch.nn import functional as F
 
-from jenkins_env.checkpoint import Checkpoint, command_line, save_checkpoint
-from jenkins_env.cli_output import add_json_flag, emit, fail
-from jenkins_env.constants import BIN_S, COUNT_CLASSES
-from jenkins_env.data.stats import neural_lead_s
-from jenkins_env.encoders.analytic import AnalyticEncoder, count_class_probs
-from jenkins_env.encoders.evaluate import generate, repeat_trials
-from jenkins_env.encoders.lookahead import lookahead_windows
-from jenkins_env.encoders.model import SpikeTransformer, TransformerConfig, class_targets
-from jenkins_env.encoders.streaming import TransformerEncoder
-from jenkins_env.errors import JenkinsError
+from ..checkpoint import Checkpoint, command_line, save_checkpoint
+from ..constants import BIN_S, COUNT_CLASSES
+from ..data.stats import neural_lead_s
+from ..encoders.analytic import AnalyticEncoder, count_class_probs
+from ..encoders.evaluate import generate, repeat_trials
+from ..encoders.lookahead import lookahead_windows
+from ..encoders.model import SpikeTransformer, TransformerConfig, class_targets
+from ..encoders.streaming import TransformerEncoder
+from ..errors import JenkinsError
+from .tokens import TokenStream, class_metrics, evaluate, marginal_log_probs, marginal_loss
 
 FREE_RUN_STREAMS = 8
 FREE_RUN_BINS = 1500
@@ -78,92 +76,6 @@ class TrainConfig:
                 raise ValueError(f"{name} must be in [0, 1], got {getattr(self, name)}")
         if not self.free_run_bound > 0:
             raise ValueError(f"free_run_bound must be positive, got {self.free_run_bound}")
-
-
-@dataclass
-class TokenStream:
-    """A split as one stream: inputs and targets for every bin, as tensors."""
-
-    prev_counts: torch.Tensor  # (T, U) counts of the bin before
-    lookahead: torch.Tensor  # (T, 40, 2) m/s
-    targets: torch.Tensor  # (T, U) class indices
-    held_row: int = 0  # the look-ahead row a held window repeats (see ``windows``)
-
-    @classmethod
-    def from_arrays(cls, counts, velocity, held_row: int = 0) -> TokenStream:
-        counts = torch.as_tensor(np.asarray(counts), dtype=torch.float32)
-        prev = torch.cat([torch.zeros_like(counts[:1]), counts[:-1]])
-        ahead = torch.as_tensor(lookahead_windows(velocity))
-        return cls(prev, ahead, class_targets(counts), held_row)
-
-    def __len__(self) -> int:
-        return len(self.targets)
-
-    def windows(self, starts: torch.Tensor, length: int, device, held=None):
-        """Inputs and targets of the windows at ``starts``; ``held`` (B,) bool marks windows
-        whose look-ahead is one velocity held, as when the future is unknown.
-
-        A held window repeats look-ahead row ``held_row``: the velocity that the bin's counts
-        encode (the neural lead, in bins). Then the held look-ahead tells the model everything
-        the counts depend on; holding row 0 instead would leave the movement the counts lead
-        to predictable only from the counts before, and a model that learns to predict spiking
-        from its own spiking excites itself into bursts when it runs on its own samples.
-        """
-        idx = starts[:, None] + torch.arange(length)
-        ahead = self.lookahead[idx]
-        if held is not None:
-            row = ahead[:, :, self.held_row : self.held_row + 1]
-            ahead = torch.where(held[:, None, None, None], row.expand_as(ahead), ahead)
-        return (
-            self.prev_counts[idx].to(device),
-            ahead.to(device),
-            self.targets[idx].to(device),
-        )
-
-
-def class_metrics(log_probs: torch.Tensor, targets: torch.Tensor) -> dict:
-    """Cross-entropy (nats per unit-bin) and accuracy per true class of log-probs (..., U, 9)."""
-    flat = log_probs.reshape(-1, COUNT_CLASSES)
-    truth = targets.reshape(-1)
-    loss = F.nll_loss(flat, truth).item()
-    hit = flat.argmax(-1) == truth
-    per_class = {}
-    for k in range(COUNT_CLASSES):
-        chosen = truth == k
-        label = f"{k}+" if k == COUNT_CLASSES - 1 else str(k)
-        per_class[label] = float(hit[chosen].float().mean()) if chosen.any() else None
-    return {"loss": loss, "accuracy": float(hit.float().mean()), "accuracy_per_class": per_class}
-
-
-def marginal_log_probs(stream: TokenStream) -> torch.Tensor:
-    """Log of each unit's class histogram (U, 9) over ``stream`` (lightly smoothed)."""
-    n_units = stream.targets.shape[1]
-    flat = (torch.arange(n_units) * COUNT_CLASSES + stream.targets).reshape(-1)
-    hist = torch.bincount(flat, minlength=n_units * COUNT_CLASSES).view(n_units, -1) + 0.5
-    return (hist / hist.sum(-1, keepdim=True)).log()
-
-
-def marginal_loss(train: TokenStream, val: TokenStream) -> float:
-    """Cross-entropy of each unit's training class histogram on ``val`` (a no-model baseline)."""
-    return float(-marginal_log_probs(train).gather(1, val.targets.T).mean())
-
-
-@torch.no_grad()
-def evaluate(model: SpikeTransformer, stream: TokenStream, device, held: bool = False) -> dict:
-    """Teacher-forced metrics over consecutive windows of ``2 * context`` bins.
-
-    ``held``: every window's look-ahead is the current velocity held (the console's case).
-    """
-    model.eval()
-    length = 2 * model.cfg.context
-    starts = torch.arange(0, len(stream) - length + 1, length)
-    logps, targets = [], []
-    for chunk in starts.split(64):
-        flags = torch.full((len(chunk),), held) if held else None
-        prev, ahead, target = stream.windows(chunk, length, device, flags)
-        logps.append(torch.log_softmax(model(prev, ahead), -1).cpu())
-        targets.append(target.cpu())
-    return class_metrics(torch.cat(logps), torch.cat(targets))
 
 
 def free_run_deviation(model: SpikeTransformer, stream: TokenStream, seed: int) -> float:
@@ -341,86 +253,41 @@ def data_card(session, path) -> dict:
     }
 
 
-def build_parser(prog: str) -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
-    parser.add_argument(
-        "--nwb", help="NWB session to train on (default: the embedded synthetic one)"
-    )
-    parser.add_argument("--out", help="checkpoint folder (default: ./encoder_checkpoint)")
-    parser.add_argument("--model", choices=("transformer", "analytic"), default="transformer")
-    parser.add_argument("--epochs", type=int, default=TrainConfig.epochs)
-    parser.add_argument(
-        "--max-minutes",
-        type=float,
-        default=TrainConfig.max_minutes,
-        help="training budget: CPU minutes on the CPU, wall minutes on a GPU",
-    )
-    parser.add_argument("--device", default="cpu", help="cpu, cuda or cuda:N")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--batch-size", type=int, default=TrainConfig.batch_size)
-    parser.add_argument("--lr", type=float, default=TrainConfig.lr)
-    parser.add_argument(
-        "--sampled-fraction",
-        type=float,
-        default=TrainConfig.sampled_fraction,
-        help="final share of input bins replaced by the model's own samples",
-    )
-    parser.add_argument(
-        "--held-lookahead-fraction",
-        type=float,
-        default=TrainConfig.held_lookahead_fraction,
-        help="share of training windows whose look-ahead is the current velocity held for all "
-        "40 bins (the console and teleop, where the future is unknown)",
-    )
-    parser.add_argument(
-        "--free-run-bound",
-        type=float,
-        default=TrainConfig.free_run_bound,
-        help="keep only epochs whose free-running population rate stays within this fraction of "
-        "the data's (5 s windows, planned and held look-ahead); the best of those is saved",
-    )
-    parser.add_argument("--d-model", type=int, default=TransformerConfig.d_model)
-    parser.add_argument("--layers", type=int, default=TransformerConfig.n_layers)
-    parser.add_argument("--heads", type=int, default=TransformerConfig.n_heads)
-    parser.add_argument(
-        "--context", type=int, default=TransformerConfig.context, help="attention window in bins"
-    )
-    parser.add_argument("--dropout", type=float, default=TransformerConfig.dropout)
-    add_json_flag(parser)
-    return parser
+def train_encoder(
+    path,
+    out: Path,
+    training: TrainConfig | None = None,
+    architecture: dict | None = None,
+    *,
+    seed: int = 0,
+    log=None,
+) -> tuple[Checkpoint, dict]:
+    """Fit an encoder to the NWB session at ``path``, save it into ``out``; it and its metrics.
 
+    ``training`` None fits the analytic encoder; otherwise the transformer, trained with
+    ``training`` (whose seed it uses), its shape ``architecture`` (``TransformerConfig``
+    fields other than ``n_units``, which the session gives). ``log(line)`` hears each epoch.
+    """
+    from ..data import read_session, split_session
 
-def main(argv: list[str], prog: str = "jenkins train encoder") -> int:
-    args = build_parser(prog).parse_args(argv)
-    from jenkins_env.data import default_session_path, read_session, split_session
-
-    try:
-        path = args.nwb or default_session_path()
-        session = read_session(path)
-        splits = split_session(session)
-        if args.device.startswith("cuda") and not torch.cuda.is_available():
-            raise JenkinsError(
-                "--device cuda was given but torch sees no CUDA GPU; use --device cpu"
-            )
-        log = None if args.json else (lambda line: print(line, file=sys.stderr, flush=True))
-        common = {
-            "n_units": session.n_units,
-            "bin_s": session.bin_s,
-            "data": data_card(session, path),
-            "split": {name: split.n_trials for name, split in splits.items()},
-            "command": command_line(),
-            "seed": args.seed,
-        }
-        out = Path(args.out or "encoder_checkpoint")
-        if args.model == "analytic":
-            checkpoint, metrics = fit_analytic(splits, common)
-        else:
-            checkpoint, metrics = fit_transformer(args, splits, common, log, out)
-        save_checkpoint(out, checkpoint)
-    except (JenkinsError, ValueError, FileNotFoundError) as exc:
-        return fail(str(exc), args.json)
-    emit({"checkpoint": str(out), "kind": checkpoint.kind, **metrics}, args.json)
-    return 0
+    session = read_session(path)
+    splits = split_session(session)
+    common = {
+        "n_units": session.n_units,
+        "bin_s": session.bin_s,
+        "data": data_card(session, path),
+        "split": {name: split.n_trials for name, split in splits.items()},
+        "command": command_line(),
+        "seed": seed if training is None else training.seed,
+    }
+    if training is None:
+        checkpoint, metrics = fit_analytic(splits, common)
+    else:
+        checkpoint, metrics = fit_transformer(
+            splits, common, training, architecture or {}, log, out
+        )
+    save_checkpoint(out, checkpoint)
+    return checkpoint, metrics
 
 
 def fit_analytic(splits, common: dict):
@@ -441,26 +308,8 @@ def fit_analytic(splits, common: dict):
     return encoder.to_checkpoint(), val_metrics
 
 
-def fit_transformer(args, splits, common: dict, log, out):
-    model_cfg = TransformerConfig(
-        n_units=common["n_units"],
-        d_model=args.d_model,
-        n_layers=args.layers,
-        n_heads=args.heads,
-        context=args.context,
-        dropout=args.dropout,
-    )
-    cfg = TrainConfig(
-        epochs=args.epochs,
-        max_minutes=args.max_minutes,
-        batch_size=args.batch_size,
-        lr=args.lr,
-        sampled_fraction=args.sampled_fraction,
-        held_lookahead_fraction=args.held_lookahead_fraction,
-        free_run_bound=args.free_run_bound,
-        seed=args.seed,
-        device=args.device,
-    )
+def fit_transformer(splits, common: dict, cfg: TrainConfig, architecture: dict, log, out):
+    model_cfg = TransformerConfig(n_units=common["n_units"], **architecture)
     held_row = min(
         int(round(neural_lead_s(splits["train"]) / splits["train"].bin_s)), model_cfg.lookahead - 1
     )

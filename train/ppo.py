@@ -1,4 +1,4 @@
-"""``jenkins train ppo``: a stable-baselines3 PPO agent that learns to reach from the spikes alone.
+"""A stable-baselines3 PPO agent that learns to reach from the spikes alone (``jenkins train ppo``).
 
 The agent sees the last ``--obs-window`` bins of spike counts of ``JenkinsReach-v0`` (analytic
 encoder by default, for speed) and outputs the hand velocity, as a decoder would, but learns
@@ -10,75 +10,70 @@ model (``model.zip``) and a card (``card.json``: settings, command, seed, scores
 
 from __future__ import annotations
 
-import argparse
 import json
-import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
-from jenkins_env.cli_output import add_json_flag, emit, fail
-from jenkins_env.errors import JenkinsError
-
-DEFAULT_OUT = Path("runs") / "ppo"
 EVAL_SEED = 10_000
 
 
-def build_parser(prog: str) -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
-    parser.add_argument("--timesteps", type=int, default=100_000, help="env steps of training")
-    parser.add_argument(
-        "--out", type=Path, default=DEFAULT_OUT, help=f"output folder (default: {DEFAULT_OUT})"
-    )
-    parser.add_argument(
-        "--seed", type=int, default=0, help="seed of the policy and the training envs"
-    )
-    parser.add_argument("--encoder", default="analytic", help="transformer, analytic or a folder")
-    parser.add_argument("--intention", default="feedback", choices=("feedback", "open_loop"))
-    parser.add_argument("--obs-window", type=int, default=10, help="bins of spikes the agent sees")
-    parser.add_argument("--n-envs", type=int, default=4, help="parallel training envs")
-    parser.add_argument(
-        "--eval-episodes", type=int, default=20, help="held-out episodes per policy"
-    )
-    add_json_flag(parser)
-    return parser
+@dataclass(frozen=True)
+class PPOSettings:
+    """What one PPO run trains on, for how long, and how it is scored."""
+
+    timesteps: int = 100_000
+    out: Path = Path("runs") / "ppo"
+    seed: int = 0
+    encoder: str = "analytic"
+    intention: str = "feedback"
+    obs_window: int = 10
+    n_envs: int = 4
+    eval_episodes: int = 20
+
+    def env_kwargs(self) -> dict:
+        return {"encoder": self.encoder, "intention": self.intention, "obs_window": self.obs_window}
 
 
-def env_kwargs(args) -> dict:
-    return {"encoder": args.encoder, "intention": args.intention, "obs_window": args.obs_window}
-
-
-def held_out_suite(args):
+def held_out_suite(settings: PPOSettings):
     """The PPO's own held-out episodes (seeds from ``EVAL_SEED``) as an evaluation suite."""
-    from jenkins_env.evaluation.suite import Suite, Task
+    from ..evaluation.suite import Suite, Task
 
     task = Task(
-        "center-out", "JenkinsReach-v0", "reach", EVAL_SEED, args.eval_episodes, env_kwargs(args)
+        "center-out",
+        "JenkinsReach-v0",
+        "reach",
+        EVAL_SEED,
+        settings.eval_episodes,
+        settings.env_kwargs(),
     )
     return Suite("ppo-heldout", "the PPO card's held-out center-out episodes", (task,))
 
 
 def evaluate(policy, suite) -> dict:
     """Success, ITR and mean return of ``policy`` on ``suite``, through the evaluation runner."""
-    from jenkins_env.evaluation.runner import evaluate as run
+    from ..evaluation.runner import evaluate as run
 
     summary = run(policy, suite=suite).summary["center-out"]
     keys = ("success_rate", "itr_bits_per_s", "mean_return", "acquisition_time_s")
     return {key: summary[key] for key in keys}
 
 
-def train(args, progress: bool) -> dict:
+def train(settings: PPOSettings, progress: bool = False) -> dict:
+    """Train, score against the random policy, and write ``model.zip`` and ``card.json``."""
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.env_util import make_vec_env
 
-    import jenkins_env  # noqa: F401  (registers the envs)
-    from jenkins_env import __version__
-    from jenkins_env.checkpoint import command_line
+    from .. import __version__  # importing the package registers the envs
+    from ..checkpoint import command_line
 
     torch.set_num_threads(1)
     started = time.perf_counter()
-    kwargs = env_kwargs(args)
-    envs = make_vec_env("JenkinsReach-v0", n_envs=args.n_envs, seed=args.seed, env_kwargs=kwargs)
+    kwargs = settings.env_kwargs()
+    envs = make_vec_env(
+        "JenkinsReach-v0", n_envs=settings.n_envs, seed=settings.seed, env_kwargs=kwargs
+    )
     hyper = {
         "n_steps": 512,
         "batch_size": 256,
@@ -88,21 +83,22 @@ def train(args, progress: bool) -> dict:
         "ent_coef": 0.0,
         "policy_kwargs": {"net_arch": [64, 64]},
     }
-    model = PPO("MlpPolicy", envs, seed=args.seed, verbose=0, device="cpu", **hyper)
-    model.learn(total_timesteps=args.timesteps, progress_bar=progress)
+    model = PPO("MlpPolicy", envs, seed=settings.seed, verbose=0, device="cpu", **hyper)
+    model.learn(total_timesteps=settings.timesteps, progress_bar=progress)
     train_s = time.perf_counter() - started
     envs.close()
 
-    suite = held_out_suite(args)
+    suite = held_out_suite(settings)
     ppo = evaluate(model, suite)
     random = evaluate("random", suite)
 
-    args.out.mkdir(parents=True, exist_ok=True)
-    model.save(args.out / "model.zip")
+    out = Path(settings.out)
+    out.mkdir(parents=True, exist_ok=True)
+    model.save(out / "model.zip")
     result = {
         "kind": "policy/ppo",
-        "model": str(args.out / "model.zip"),
-        "timesteps": args.timesteps,
+        "model": str(out / "model.zip"),
+        "timesteps": settings.timesteps,
         "train_s": train_s,
         "env": {"id": "JenkinsReach-v0", **kwargs},
         "ppo": ppo,
@@ -112,25 +108,16 @@ def train(args, progress: bool) -> dict:
     card = {
         **result,
         "hyperparameters": hyper,
-        "n_envs": args.n_envs,
-        "seed": args.seed,
-        "eval": {"episodes": args.eval_episodes, "first_seed": EVAL_SEED, "deterministic": True},
+        "n_envs": settings.n_envs,
+        "seed": settings.seed,
+        "eval": {
+            "episodes": settings.eval_episodes,
+            "first_seed": EVAL_SEED,
+            "deterministic": True,
+        },
         "command": command_line(),
         "package_version": __version__,
         "load": "stable_baselines3.PPO.load(model_path); action = model.predict(obs, deterministic=True)[0]",
     }
-    (args.out / "card.json").write_text(json.dumps(card, indent=2, sort_keys=True) + "\n")
+    (out / "card.json").write_text(json.dumps(card, indent=2, sort_keys=True) + "\n")
     return result
-
-
-def main(argv: list[str], prog: str = "jenkins train ppo") -> int:
-    args = build_parser(prog).parse_args(argv)
-    for name in ("timesteps", "obs_window", "n_envs", "eval_episodes"):
-        if getattr(args, name) < 1:
-            return fail(f"--{name.replace('_', '-')} must be at least 1", args.json)
-    try:
-        result = train(args, progress=not args.json and sys.stderr.isatty())
-    except (JenkinsError, ValueError, FileNotFoundError) as exc:
-        return fail(str(exc), args.json)
-    emit(result, args.json)
-    return 0

@@ -13,14 +13,13 @@ from __future__ import annotations
 
 import argparse
 import shlex
-import sys
 from pathlib import Path
 
-from jenkins_env.cli_output import add_json_flag, emit, fail
-from jenkins_env.errors import JenkinsError
+from jenkins_env.commands.output import add_json_flag, emit, fail
+from jenkins_env.commands.shared import add_suite_flags, error_message, progress_wanted, suite_for
 
 
-def _parser(prog: str) -> argparse.ArgumentParser:
+def build_parser(prog: str) -> argparse.ArgumentParser:
     from jenkins_env.evaluation.refit import LABELS, RefitSettings
     from jenkins_env.evaluation.suite import SUITES
 
@@ -63,27 +62,20 @@ def _parser(prog: str) -> argparse.ArgumentParser:
     parser.add_argument(
         "--score-episodes", type=int, help="episodes per task when scoring (default: the suite's)"
     )
-    parser.add_argument(
-        "--encoder",
-        help="replace the suite's encoder (transformer | analytic | a folder); the suite is renamed",
-    )
-    parser.add_argument("--num-envs", type=int, default=16, help="parallel env copies")
+    add_suite_flags(parser, num_envs=16)
     add_json_flag(parser)
     return parser
 
 
-def main(argv: list[str], prog: str) -> int:
-    args = _parser(prog).parse_args(argv)
+def main(argv: list[str], prog: str = "jenkins train refit") -> int:
+    args = build_parser(prog).parse_args(argv)
+    from jenkins_env.errors import JenkinsError
     from jenkins_env.evaluation.refit import refit
-    from jenkins_env.evaluation.suite import get_suite
 
     try:
-        suite = get_suite(args.suite)
-        if args.encoder:
-            suite = suite.with_env_kwargs(encoder=args.encoder)
         result = refit(
             args.decoder,
-            suite,
+            suite_for(args.suite, args.encoder),
             rounds=args.rounds,
             episodes=args.episodes,
             labels=args.labels,
@@ -93,13 +85,12 @@ def main(argv: list[str], prog: str) -> int:
             nwb=args.nwb,
             score_episodes=args.score_episodes,
             num_envs=args.num_envs,
-            progress=not args.json and sys.stderr.isatty(),
+            progress=progress_wanted(args.json),
         )
         # The command as typed, from prog and argv (not sys.argv, which differs when embedded).
         checkpoint = result.save(args.out, command=shlex.join([*prog.split(), *argv]))
     except (JenkinsError, KeyError, OSError, ValueError) as error:
-        message = error.args[0] if isinstance(error, KeyError) and error.args else str(error)
-        return fail(message, args.json)
+        return fail(error_message(error), args.json)
     if not args.json:
         for score in result.rounds:
             print(

@@ -1,0 +1,84 @@
+"""``jenkins train decoder``: fit the MLP, ridge and Kalman decoders on one NWB session.
+
+The fitting is :func:`jenkins_env.train.decoder.train_decoders`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+from pathlib import Path
+
+from jenkins_env.commands.output import add_json_flag, emit, fail
+from jenkins_env.commands.shared import progress_wanted
+from jenkins_env.decoders.mlp import MLPConfig
+
+DEFAULT_OUT = Path("runs") / "decoder"
+DEFAULT_MLP = MLPConfig()
+
+MLP_OPTIONS = (
+    ("epochs", int, "epochs"),
+    ("lr", float, "Adam learning rate"),
+    ("batch_size", int, "batch size"),
+    ("window_bins", int, "window in 20 ms bins"),
+    ("dropout", float, "dropout after each hidden layer"),
+    ("weight_decay", float, "Adam weight decay"),
+)
+"""The MLP settings the command exposes: (``MLPConfig`` field, type, what it is)."""
+
+
+def build_parser(prog: str) -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
+    parser.add_argument(
+        "--nwb", help="NWB session (DANDI 000070 layout); default: the embedded synthetic session"
+    )
+    parser.add_argument(
+        "--out", type=Path, default=DEFAULT_OUT, help=f"output folder (default: {DEFAULT_OUT})"
+    )
+    for name, kind, what in MLP_OPTIONS:
+        default = getattr(DEFAULT_MLP, name)
+        parser.add_argument(
+            "--" + name.replace("_", "-"),
+            type=kind,
+            default=default,
+            help=f"MLP {what} (default: {default:g})",
+        )
+    parser.add_argument(
+        "--seed", type=int, default=0, help="seed of the MLP's initialisation and shuffling"
+    )
+    parser.add_argument(
+        "--lr-schedule",
+        choices=("cosine", "constant"),
+        default="cosine" if DEFAULT_MLP.cosine_lr else "constant",
+        help="MLP learning rate: cosine-annealed to zero, or constant (default: %(default)s; "
+        "the paper's recipe: --window-bins 50 --dropout 0 --weight-decay 0 --lr 1e-4 "
+        "--epochs 12 --lr-schedule constant)",
+    )
+    parser.add_argument(
+        "--device", default="cpu", help="torch device for the MLP: cpu or cuda (default: cpu)"
+    )
+    add_json_flag(parser)
+    return parser
+
+
+def main(argv: list[str], prog: str = "jenkins train decoder") -> int:
+    args = build_parser(prog).parse_args(argv)
+    from jenkins_env.data import default_session_path, read_session
+    from jenkins_env.errors import JenkinsError
+    from jenkins_env.train.decoder import train_decoders
+
+    try:
+        config = MLPConfig(
+            **{name: getattr(args, name) for name, _, _ in MLP_OPTIONS},
+            seed=args.seed,
+            device=args.device,
+            cosine_lr=args.lr_schedule == "cosine",
+        )
+        session = read_session(args.nwb or default_session_path(progress=not args.json))
+        # The command as typed, from prog and argv (not sys.argv, which differs when embedded).
+        command = shlex.join([*prog.split(), *argv])
+        result = train_decoders(session, args.out, config, command, progress_wanted(args.json))
+    except (JenkinsError, OSError, ValueError) as exc:
+        return fail(str(exc), args.json)
+    emit(result, args.json)
+    return 0
