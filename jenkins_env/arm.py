@@ -54,15 +54,28 @@ class Arm(abc.ABC):
 
     def clip_targets(self, targets: np.ndarray, previous: np.ndarray) -> np.ndarray:
         """Clip ``targets`` to the joint limits and to ``max_step`` away from ``previous``."""
-        targets = validate_joint_vector(targets, "targets")
-        stepped = np.clip(targets, previous - self.max_step, previous + self.max_step)
-        return np.clip(stepped, self.lower_limits, self.upper_limits)
+        return clip_to_step_and_limits(
+            validate_joint_vector(targets, "targets"),
+            previous,
+            self.max_step,
+            self.lower_limits,
+            self.upper_limits,
+        )
 
     def __enter__(self) -> Arm:
         return self
 
     def __exit__(self, *exc_info) -> None:
         self.close()
+
+
+def clip_to_step_and_limits(targets, previous, max_step, lower, upper) -> np.ndarray:
+    """``targets`` within ``max_step`` of ``previous``, then within ``[lower, upper]`` (rad).
+
+    ``np.clip`` twice, as maximum then minimum (the same values, fewer layers).
+    """
+    stepped = np.minimum(np.maximum(targets, previous - max_step), previous + max_step)
+    return np.minimum(np.maximum(stepped, lower), upper)
 
 
 def validate_joint_vector(values, what: str = "joint vector") -> np.ndarray:
@@ -73,7 +86,7 @@ def validate_joint_vector(values, what: str = "joint vector") -> np.ndarray:
             f"{what} must have shape ({len(JOINT_NAMES)},) in the order {', '.join(JOINT_NAMES)}; "
             f"got shape {array.shape}"
         )
-    if not np.all(np.isfinite(array)):
+    if not np.isfinite(array).all():
         bad = [JOINT_NAMES[i] for i in np.flatnonzero(~np.isfinite(array))]
         raise ValueError(f"{what} is not finite at {', '.join(bad)}: {array.tolist()}")
     return array

@@ -248,7 +248,7 @@ class IKSolver:
         if iterations_allowed < 0:
             raise ValueError(f"max_iterations must be >= 0; got {max_iterations}")
         configuration = self._configuration
-        self._q[self._arm.qpos_adr] = np.clip(q0, self._arm.lower, self._arm.upper)
+        self._q[self._arm.qpos_adr] = np.minimum(np.maximum(q0, self._arm.lower), self._arm.upper)
         configuration.update(self._q)
         site_xpos = configuration.data.site_xpos[self._site_id]
         residual = _distance(site_xpos, target)

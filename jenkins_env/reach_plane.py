@@ -108,6 +108,8 @@ class ReachPlane:
     def from_world(self, xyz) -> np.ndarray:
         """World points (m, shape (..., 3)) to plane coordinates (their projection, m)."""
         offset = _check_last_axis(xyz, 3, "xyz") - self.origin
+        if offset.ndim == 1:  # one point: the same products, without stack's layers
+            return np.array([offset @ self.x_axis, offset @ self.y_axis])
         return np.stack([offset @ self.x_axis, offset @ self.y_axis], axis=-1)
 
     def contains(self, xy) -> bool | np.ndarray:
@@ -124,6 +126,6 @@ def _check_last_axis(values, size: int, what: str) -> np.ndarray:
     array = np.asarray(values, dtype=float)
     if array.ndim == 0 or array.shape[-1] != size:
         raise ValueError(f"{what} must have last axis of size {size} (metres); got {array.shape}")
-    if not np.all(np.isfinite(array)):
+    if not np.isfinite(array).all():
         raise ValueError(f"{what} must be finite; got {array.tolist()}")
     return array

@@ -11,7 +11,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from jenkins_env.arm import Arm, validate_joint_vector
+from jenkins_env.arm import Arm, clip_to_step_and_limits, validate_joint_vector
 from jenkins_env.constants import BIN_S, PHYSICS_SUBSTEPS
 from jenkins_env.errors import unknown_name
 from jenkins_env.scene import ARM_NAMES, arm_joints, check_arm_name, load_model, site_id
@@ -107,6 +107,11 @@ class MujocoArm(Arm):
     def read_joints(self) -> np.ndarray:
         return self._physics.data.qpos[self._qpos_adr].copy()
 
+    def clip_targets(self, targets: np.ndarray, previous: np.ndarray) -> np.ndarray:
+        """:meth:`Arm.clip_targets` on the arm's own bounds (no defensive copies)."""
+        targets = validate_joint_vector(targets, "targets")
+        return clip_to_step_and_limits(targets, previous, self._max_step, self._lower, self._upper)
+
     def send_targets(self, targets: np.ndarray) -> np.ndarray:
         sent = self.clip_targets(targets, self._targets)
         self._physics.data.ctrl[self._act_ids] = sent
@@ -187,7 +192,7 @@ class KochScene:
     def set_target(self, xyz, arm: str = "follower") -> None:
         """Move ``arm``'s target marker to ``xyz`` (world metres)."""
         point = np.asarray(xyz, dtype=float)
-        if point.shape != (3,) or not np.all(np.isfinite(point)):
+        if point.shape != (3,) or not np.isfinite(point).all():
             raise ValueError(f"target must be 3 finite numbers (x, y, z in m); got {xyz!r}")
         self._physics.data.mocap_pos[self._target_mocap[check_arm_name(arm)]] = point
 

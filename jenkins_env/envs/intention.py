@@ -68,22 +68,34 @@ _BASES_AND_DERIVATIVES = [
 """Coefficients (lowest power first, one column per basis) of the bases and their d/ds, d2/ds2."""
 
 
+def correction_bases(horizon_s: float, tau) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The three bases and their first two derivatives (in s) at times ``tau`` (s), each
+    (len(tau), 3): what :func:`correction` weights, the same for every bin with this horizon."""
+    T = float(horizon_s)
+    s = np.minimum(np.maximum(np.asarray(tau, dtype=float) / T, 0.0), 1.0)
+    powers = np.vander(s, 6, increasing=True)  # (len(tau), 6)
+    return tuple(powers[:, : len(c)] @ c for c in _BASES_AND_DERIVATIVES)
+
+
 def correction(
-    error: np.ndarray, rate: np.ndarray, acceleration: np.ndarray, horizon_s: float, tau
+    error: np.ndarray,
+    rate: np.ndarray,
+    acceleration: np.ndarray,
+    horizon_s: float,
+    tau,
+    bases: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """A minimum-jerk correction and its first two derivatives at times ``tau`` (s).
 
     It starts from ``error`` (m), ``rate`` (m/s) and ``acceleration`` (m/s^2), each (2,), and
     comes to rest at zero after ``horizon_s`` (zero beyond). Returns three (len(tau), 2) arrays.
+    ``bases``: :func:`correction_bases` of ``horizon_s`` and ``tau``, when already made.
     """
     T = float(horizon_s)
-    s = np.minimum(np.maximum(np.asarray(tau, dtype=float) / T, 0.0), 1.0)
+    if bases is None:
+        bases = correction_bases(T, tau)
     weights = np.stack([error, rate * T, acceleration * T * T])  # (3, 2)
-    powers = np.vander(s, 6, increasing=True)  # (len(tau), 6)
-    value, rate, acceleration = (
-        powers[:, : len(c)] @ c @ weights / T**order
-        for order, c in enumerate(_BASES_AND_DERIVATIVES)
-    )
+    value, rate, acceleration = (basis @ weights / T**order for order, basis in enumerate(bases))
     return value, rate, acceleration
 
 
@@ -161,6 +173,8 @@ class Intention:
         self.dt = float(dt)
         self.delay_bins = int(round(config.visual_delay_s / self.dt))
         self._offsets = np.arange(lookahead_bins + 1) * self.dt
+        self._bases_horizon: float | None = None
+        self._bases = None
         around_next = self.dt + np.array([-DERIVATIVE_STEP_S, 0.0, DERIVATIVE_STEP_S])
         self._around_now_and_next = np.concatenate([around_next - self.dt, around_next])
         self.reference: Path2D | None = None
@@ -232,12 +246,16 @@ class Intention:
             error = np.zeros(2)
         remaining = getattr(self.reference, "remaining_s", lambda t: 0.0)(t_s)
         horizon = max(remaining, self.config.correction_s)
+        if horizon != self._bases_horizon:  # the same horizon, the same bases (holds, tracking)
+            self._bases = correction_bases(horizon, self._offsets)
+            self._bases_horizon = horizon
         offsets, rates, accelerations = correction(
             error,
             self.velocity - ref_velocity[0],
             self.acceleration - ref_acceleration[0],
             horizon,
             self._offsets,
+            self._bases,
         )
         self.velocity = ref_velocity[1] + rates[1]
         self.acceleration = ref_acceleration[1] + accelerations[1]

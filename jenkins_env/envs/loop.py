@@ -35,7 +35,7 @@ def as_hand_velocity(value) -> np.ndarray:
         ) from exc
     if array.shape != (2,):
         raise ValueError(f"must have shape (2,) (hand vx, vy in m/s), got shape {array.shape}")
-    if not np.all(np.isfinite(array)):
+    if not np.isfinite(array).all():
         raise ValueError(f"must be finite (hand m/s), got non-finite {array.tolist()}")
     return array
 
@@ -46,7 +46,7 @@ def check_action(action, limit: float) -> np.ndarray:
     Finite values outside ``+-limit`` are clipped (as the Box space promises they are bounded).
     """
     try:
-        return np.clip(as_hand_velocity(action), -limit, limit)
+        return np.minimum(np.maximum(as_hand_velocity(action), -limit), limit)  # np.clip
     except ValueError as exc:
         raise ValueError(f"action {exc}") from None
 
