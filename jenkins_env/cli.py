@@ -1,9 +1,9 @@
-"""The ``jenkins`` command: a thin dispatcher to the subcommand modules.
+"""The ``jenkins`` command: the dispatch table from command words to :mod:`jenkins_env.commands`.
 
-Each subcommand lives in its own module with ``main(argv, prog) -> int`` and is imported
-only when it runs, so ``jenkins data info`` does not pay for importing torch. Every
-subcommand accepts ``--json`` and then prints one JSON object as the last line of stdout
-(see :func:`jenkins_env.cli_output.emit`).
+Each subcommand is one module of ``jenkins_env.commands`` with ``build_parser(prog)`` and
+``main(argv, prog) -> int``; it is imported only when it runs, so ``jenkins data info`` does
+not pay for importing torch. Every subcommand accepts ``--json`` and then prints one JSON
+object as the last line of stdout (see :func:`jenkins_env.commands.output.emit`).
 """
 
 from __future__ import annotations
@@ -11,76 +11,35 @@ from __future__ import annotations
 import importlib
 import sys
 
+HELP: tuple[tuple[str, str], ...] = (
+    ("demo", "run the paper's loop headless on the shipped models"),
+    ("data", "synthesise, inspect or fetch NWB sessions (synth, info, fetch)"),
+    ("train decoder", "train the MLP, ridge and Kalman decoders"),
+    ("train encoder", "train the transformer encoder"),
+    ("train ppo", "train a stable-baselines3 PPO agent on the env"),
+    ("train refit", "recalibrate a decoder on closed-loop data (ReFIT)"),
+    ("eval decoder", "score a decoder checkpoint on held-out data"),
+    ("eval encoder", "measure the encoder's stability and fidelity"),
+    ("eval env", "score a decoder on the closed-loop suite"),
+    ("generate", "write a synthetic session for a trajectory as NWB"),
+    ("export-onnx", "export the streaming encoder and decoder to ONNX"),
+    ("console", "serve the web console (joystick -> spikes in the browser)"),
+    ("teleop", "leader arm -> encoder -> decoder -> follower arm at 50 Hz"),
+    ("calibrate", "calibrate a Koch arm and write its JSON file"),
+    ("hw scan", "list the servo IDs and models found on a port"),
+    ("hw emulate", "run the Dynamixel bus emulator on a pseudo-terminal"),
+)
+"""Every command, as typed, and its one-line help."""
+
+
+def _module(words: str) -> str:
+    """The commands module of ``words``: ``train decoder`` -> ``jenkins_env.commands.train_decoder``."""
+    return "jenkins_env.commands." + words.replace(" ", "_").replace("-", "_")
+
+
 # (words, module, one-line help). The longest matching word sequence wins.
-COMMANDS: tuple[tuple[tuple[str, ...], str, str], ...] = (
-    (("demo",), "jenkins_env.commands.demo", "run the paper's loop headless on the shipped models"),
-    (
-        ("data",),
-        "jenkins_env.commands.data",
-        "synthesise, inspect or fetch NWB sessions (synth, info, fetch)",
-    ),
-    (
-        ("train", "decoder"),
-        "jenkins_env.commands.train_decoder",
-        "train the MLP, ridge and Kalman decoders",
-    ),
-    (("train", "encoder"), "jenkins_env.commands.train_encoder", "train the transformer encoder"),
-    (
-        ("train", "ppo"),
-        "jenkins_env.commands.train_ppo",
-        "train a stable-baselines3 PPO agent on the env",
-    ),
-    (
-        ("train", "refit"),
-        "jenkins_env.commands.train_refit",
-        "recalibrate a decoder on closed-loop data (ReFIT)",
-    ),
-    (
-        ("eval", "decoder"),
-        "jenkins_env.commands.eval_decoder",
-        "score a decoder checkpoint on held-out data",
-    ),
-    (
-        ("eval", "encoder"),
-        "jenkins_env.commands.eval_encoder",
-        "measure the encoder's stability and fidelity",
-    ),
-    (("eval", "env"), "jenkins_env.commands.eval_env", "score a decoder on the closed-loop suite"),
-    (
-        ("generate",),
-        "jenkins_env.commands.generate",
-        "write a synthetic session for a trajectory as NWB",
-    ),
-    (
-        ("export-onnx",),
-        "jenkins_env.commands.export_onnx",
-        "export the streaming encoder and decoder to ONNX",
-    ),
-    (
-        ("console",),
-        "jenkins_env.commands.console",
-        "serve the web console (joystick -> spikes in the browser)",
-    ),
-    (
-        ("teleop",),
-        "jenkins_env.commands.teleop",
-        "leader arm -> encoder -> decoder -> follower arm at 50 Hz",
-    ),
-    (
-        ("calibrate",),
-        "jenkins_env.commands.calibrate",
-        "calibrate a Koch arm and write its JSON file",
-    ),
-    (
-        ("hw", "scan"),
-        "jenkins_env.commands.hw_scan",
-        "list the servo IDs and models found on a port",
-    ),
-    (
-        ("hw", "emulate"),
-        "jenkins_env.commands.hw_emulate",
-        "run the Dynamixel bus emulator on a pseudo-terminal",
-    ),
+COMMANDS: tuple[tuple[tuple[str, ...], str, str], ...] = tuple(
+    (tuple(words.split()), _module(words), text) for words, text in HELP
 )
 
 
