@@ -19,7 +19,7 @@ from dataclasses import dataclass
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-from jenkins_env.cli_output import add_json_flag, emit, fail  # noqa: E402
+from jenkins_env.commands.output import add_json_flag, emit, fail  # noqa: E402
 from jenkins_env.errors import unknown_name  # noqa: E402
 
 TABLE_FROM = ("env", "hw", "encoder")

@@ -8,8 +8,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from jenkins_env.cli_output import to_jsonable
 from jenkins_env.errors import JenkinsError
+from jenkins_env.jsonable import to_jsonable
 
 REPORT_FORMAT = 1
 
