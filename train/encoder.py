@@ -235,11 +235,11 @@ def data_card(session, path) -> dict:
     """The training data as a card records it: its fingerprint, and its file as a path relative
     to the cache or the package (``relative_to``), or only the file name when it lies elsewhere,
     never an absolute path of this machine."""
-    import jenkins_env
-    from jenkins_env.resources import cache_dir
+    from .. import __file__ as package_init
+    from ..resources import cache_dir
 
     file = Path(path).resolve()
-    roots = {"cache": cache_dir(), "package": Path(jenkins_env.__file__).parent}
+    roots = {"cache": cache_dir(), "package": Path(package_init).parent}
     where = {"relative_to": None, "path": file.name}
     for name, root in roots.items():
         if file.is_relative_to(root.resolve()):
