@@ -28,7 +28,7 @@ from tqdm import tqdm
 from jenkins_env.constants import BIN_S
 from jenkins_env.errors import JenkinsError
 from jenkins_env.evaluation.controllers import Controller
-from jenkins_env.metrics import r2_score
+from jenkins_env.evaluation.metrics import r2_score
 
 ENV_ID = "JenkinsReach-v0"
 

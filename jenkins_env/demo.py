@@ -153,7 +153,7 @@ def run_segment(envs, controller, label: str, path, duration: float, seed: int) 
 
 
 def velocity_scores(trace: dict) -> dict:
-    from jenkins_env.metrics import r2_score, velocity_gain
+    from jenkins_env.evaluation.metrics import r2_score, velocity_gain
 
     return {
         "velocity_r2_vs_leader": r2_score(trace["leader_v"], trace["decoded"]),

@@ -7,9 +7,9 @@ import pytest
 import jenkins_env  # noqa: F401  (registers the envs)
 from jenkins_env.errors import CheckpointError
 from jenkins_env.evaluation.controllers import resolve_decoder
+from jenkins_env.evaluation.metrics import r2_score
 from jenkins_env.evaluation.runner import Recording, make_envs, run_wave
 from jenkins_env.evaluation.suite import Task
-from jenkins_env.metrics import r2_score
 from jenkins_env.policies import RandomPolicy
 
 ENCODER = "analytic"

@@ -8,7 +8,7 @@ import pytest
 
 from jenkins_env.decoders.evaluate import kind_selections
 from jenkins_env.encoders.kind_fidelity import held_lookahead, velocity_fidelity
-from jenkins_env.metrics import lagged_pairs, r2_at_best_lag, velocity_gain
+from jenkins_env.evaluation.metrics import lagged_pairs, r2_at_best_lag, velocity_gain
 
 
 def test_gain_is_the_least_squares_slope():

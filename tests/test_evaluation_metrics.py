@@ -6,13 +6,13 @@ import numpy as np
 import pytest
 
 from jenkins_env.evaluation.metrics import (
-    decoded_velocity_r2,
     fitts_itr,
     hold_start_index,
     index_of_difficulty,
     inside_target,
     orbit_count,
     path_efficiency,
+    r2_score,
     reach_metrics,
     summarize_reaches,
     track_metrics,
@@ -116,8 +116,8 @@ def test_summary_of_one_clean_and_one_failed_reach():
 def test_decoded_r2_and_tracking():
     t = np.linspace(0, 2 * np.pi, 100)
     intended = np.stack([np.cos(t), np.sin(t)], 1)
-    assert decoded_velocity_r2(intended, intended) == 1.0
-    assert decoded_velocity_r2(intended, np.zeros_like(intended)) < 0.0
+    assert r2_score(intended, intended) == 1.0
+    assert r2_score(intended, np.zeros_like(intended)) < 0.0
     circle = 0.05 * intended
     m = track_metrics(circle + [0.003, 0.004], circle, radius=0.01)
     assert m.tracking_error_m == pytest.approx(0.005)

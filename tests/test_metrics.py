@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from jenkins_env.metrics import r2_per_dim, r2_score
+from jenkins_env.evaluation.metrics import r2_per_dim, r2_score
 
 
 def test_r2_matches_the_definition_on_known_values():

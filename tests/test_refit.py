@@ -189,8 +189,8 @@ def test_gain_choice_prefers_itr_then_success_then_the_gain_nearest_one():
 
 def test_a_refit_that_keeps_speed_moves_as_fast_as_the_decoder_that_ran():
     from jenkins_env.decoders import Episode, RidgeConfig, stack_episodes
+    from jenkins_env.evaluation.metrics import velocity_gain
     from jenkins_env.evaluation.refit import fit_keeping_speed
-    from jenkins_env.metrics import velocity_gain
 
     rng = np.random.default_rng(0)
     tuning = rng.normal(0, 1.5, (2, 24))

@@ -14,7 +14,7 @@ import numpy as np
 from jenkins_env.data.session import Session
 from jenkins_env.data.splits import split_session
 from jenkins_env.data.stats import REAL_MOVE_EPOCH
-from jenkins_env.metrics import r2_per_dim
+from jenkins_env.evaluation.metrics import r2_per_dim
 
 
 def ridge_decodability(session: Session) -> dict:

@@ -25,7 +25,7 @@ from dataclasses import replace
 import numpy as np
 
 from jenkins_env.data.session import NO_EVENT, Session
-from jenkins_env.metrics import r2_score
+from jenkins_env.evaluation.metrics import r2_score
 
 FANO_WINDOW_BINS = 5
 MIN_TRIALS_PER_CONDITION = 4

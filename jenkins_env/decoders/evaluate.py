@@ -2,7 +2,7 @@
 
 R² is sklearn's ``r2_score`` (per velocity component, averaged uniformly) on hand velocity,
 over every bin of the split's trials, with the decoder reset at each trial start; gain is the
-least-squares slope of decoded on true velocity (:func:`jenkins_env.metrics.velocity_gain`).
+least-squares slope of decoded on true velocity (:func:`jenkins_env.evaluation.metrics.velocity_gain`).
 Both are also given per movement kind of the trials table (``per_kind``).
 """
 
@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from jenkins_env.metrics import r2_per_dim, r2_score, velocity_gain
+from jenkins_env.evaluation.metrics import r2_per_dim, r2_score, velocity_gain
 
 ALL_KINDS = "all"
 """The selection that pools every trial."""

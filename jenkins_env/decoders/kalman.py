@@ -27,7 +27,7 @@ from jenkins_env.constants import BIN_S
 from jenkins_env.decoders.base import CardDecoder, stack_episodes
 from jenkins_env.decoders.windows import check_counts, trial_bounds
 from jenkins_env.errors import CheckpointError
-from jenkins_env.metrics import r2_score
+from jenkins_env.evaluation.metrics import r2_score
 
 STATE = ("vx", "vy", "1")
 _MATRICES = ("A", "W", "H", "Q", "x0", "P0")

@@ -35,7 +35,7 @@ from jenkins_env.decoders.windows import (
     windowed_linear,
 )
 from jenkins_env.errors import CheckpointError
-from jenkins_env.metrics import r2_score
+from jenkins_env.evaluation.metrics import r2_score
 
 STORED_DTYPE = torch.float16
 

@@ -6,7 +6,7 @@ the same trials: the **recorded** spikes, spikes generated with the **planned** 
 (the velocity of this bin and the next 39, as the env and the demo give the encoder) and
 spikes generated with the **held** look-ahead (the current velocity repeated over all 40
 bins, as the console and teleop give it: the future is unknown). Scores: R² and gain (the
-least-squares slope of decoded on true velocity, :func:`jenkins_env.metrics.velocity_gain`).
+least-squares slope of decoded on true velocity, :func:`jenkins_env.evaluation.metrics.velocity_gain`).
 A held look-ahead cannot lead the movement, so the held rows also give the R² at the best
 lag up to 120 ms (decoded trailing true). ``r2_ratio`` divides the generated R² (held: at
 the best lag) by the recorded one; issue 13 asks it to lie within 0.9-1.1 for MLP and ridge
@@ -19,7 +19,7 @@ import numpy as np
 
 from jenkins_env.constants import LOOKAHEAD_BINS
 from jenkins_env.decoders.evaluate import kind_selections
-from jenkins_env.metrics import r2_at_best_lag, r2_score, velocity_gain
+from jenkins_env.evaluation.metrics import r2_at_best_lag, r2_score, velocity_gain
 
 MAX_LAG_S = 0.12
 """Largest lag of decoded behind true velocity searched for the held look-ahead (s)."""

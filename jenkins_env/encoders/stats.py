@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from jenkins_env.metrics import r2_score
+from jenkins_env.evaluation.metrics import r2_score
 
 FANO_BINS = 5
 """Bins summed into one counting window for the Fano factor and correlations (100 ms)."""

@@ -30,6 +30,7 @@ def generate(
     """Write the session for ``trajectory`` to ``out``; return a summary of what was written."""
     from jenkins_env.demo import trajectories
     from jenkins_env.evaluation.controllers import resolve_decoder
+    from jenkins_env.evaluation.metrics import r2_score
     from jenkins_env.evaluation.nwb_export import write_episodes
     from jenkins_env.evaluation.runner import (
         Recording,
@@ -40,7 +41,6 @@ def generate(
         to_trace,
     )
     from jenkins_env.evaluation.suite import Task
-    from jenkins_env.metrics import r2_score
 
     if seconds is not None and not seconds > 0:
         raise ValueError(f"--seconds must be positive, got {seconds}")

@@ -1,6 +1,11 @@
-"""Closed-loop BCI metrics: pure functions on arrays of cursor positions, targets and times.
+"""BCI metrics: pure functions on arrays of velocities, cursor positions, targets and times.
 
-Every function takes positions in metres, one row per 20 ms step (``dt`` seconds apart), and
+The regression metrics (:func:`r2_score`, :func:`r2_per_dim`, :func:`velocity_gain`,
+:func:`r2_at_best_lag`) score a velocity against another, one row per bin; the decoders, the
+encoder's fidelity, the data statistics and the closed loop all use these. This module imports
+nothing of the package but its constants, so every layer may use it.
+
+The closed-loop functions take positions in metres, one row per 20 ms step (``dt`` seconds apart), and
 returns seconds, metres, bits or bits per second. The definitions follow the cursor-control
 literature (Gilja et al. 2012, Nature Neuroscience 15:1752):
 
@@ -20,7 +25,7 @@ literature (Gilja et al. 2012, Nature Neuroscience 15:1752):
 - **Fitts ITR**: bits acquired over time spent: the sum of the index of difficulty over
   successful reaches divided by the sum of every reach's acquisition time (failed reaches
   contribute no bits but all their time), in bits/s.
-- **decoded-velocity R²**: :func:`jenkins_env.metrics.r2_score` of the decoded velocity
+- **decoded-velocity R²**: :func:`r2_score` of the decoded velocity
   against the intended velocity (uniform average over x and y).
 - **tracking error** / **time on target** (pursuit tasks): mean cursor-to-target distance,
   and the fraction of steps the cursor is inside the moving target.
@@ -34,7 +39,6 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from jenkins_env.constants import BIN_S
-from jenkins_env.metrics import r2_score
 
 __all__ = [
     "HoldTimer",
@@ -46,11 +50,15 @@ __all__ = [
     "orbit_count",
     "index_of_difficulty",
     "fitts_itr",
-    "decoded_velocity_r2",
     "reach_metrics",
     "track_metrics",
     "summarize_reaches",
     "summarize_tracks",
+    "r2_score",
+    "r2_per_dim",
+    "velocity_gain",
+    "lagged_pairs",
+    "r2_at_best_lag",
 ]
 
 
@@ -130,11 +138,6 @@ def fitts_itr(bits, acquisition_times_s) -> float:
     """Information transfer rate (bits/s): total bits acquired over total acquisition time."""
     total_time = float(np.sum(acquisition_times_s))
     return float(np.sum(bits)) / total_time if total_time > 0 else 0.0
-
-
-def decoded_velocity_r2(intended, decoded) -> float:
-    """R² of decoded against intended velocity (T, 2), uniform average over dimensions."""
-    return r2_score(intended, decoded)
 
 
 @dataclass(frozen=True)
@@ -252,3 +255,76 @@ def summarize_tracks(tracks: list[TrackMetrics]) -> dict[str, float]:
         "tracking_error_m": _mean(t.tracking_error_m for t in tracks),
         "time_on_target": _mean(t.time_on_target for t in tracks),
     }
+
+
+# -- regression metrics: one velocity against another, one row per bin --
+
+
+def r2_per_dim(y_true, y_pred) -> np.ndarray:
+    """Coefficient of determination of each output column (sklearn's ``r2_score`` per output).
+
+    A column with zero variance scores 1.0 when predicted exactly and 0.0 otherwise.
+    """
+    y_true = np.asarray(y_true, dtype=float)
+    y_pred = np.asarray(y_pred, dtype=float)
+    if y_true.shape != y_pred.shape:
+        raise ValueError(f"y_true has shape {y_true.shape} but y_pred has {y_pred.shape}")
+    if y_true.ndim == 1:
+        y_true, y_pred = y_true[:, None], y_pred[:, None]
+    residual = ((y_true - y_pred) ** 2).sum(axis=0)
+    total = ((y_true - y_true.mean(axis=0)) ** 2).sum(axis=0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        score = 1.0 - residual / total
+    return np.where(total > 0, score, np.where(residual == 0, 1.0, 0.0))
+
+
+def r2_score(y_true, y_pred) -> float:
+    """R² averaged uniformly over output columns, exactly as sklearn's ``r2_score``."""
+    return float(np.mean(r2_per_dim(y_true, y_pred)))
+
+
+def velocity_gain(y_true, y_pred) -> float:
+    """Least-squares slope of decoded on true velocity, pooled over the columns (each centred).
+
+    ``sum (t - mean t)(p - mean p) / sum (t - mean t)^2`` over bins and axes: 1 when the decoded
+    velocity has the true one's scale, 0.5 when it moves half as fast; NaN when the true
+    velocity does not vary.
+    """
+    y_true = np.asarray(y_true, dtype=float)
+    y_pred = np.asarray(y_pred, dtype=float)
+    if y_true.shape != y_pred.shape:
+        raise ValueError(f"y_true has shape {y_true.shape} but y_pred has {y_pred.shape}")
+    true = y_true - y_true.mean(axis=0)
+    pred = y_pred - y_pred.mean(axis=0)
+    spread = float((true * true).sum())
+    return float((true * pred).sum()) / spread if spread > 0 else float("nan")
+
+
+def lagged_pairs(n_bins: int, lag_bins: int, trial_starts=None) -> np.ndarray:
+    """Bins ``t`` whose bin ``t + lag_bins`` lies in the same trial (``trial_starts``: offsets)."""
+    starts = np.asarray([0, n_bins] if trial_starts is None else trial_starts, dtype=np.int64)
+    if starts[-1] != n_bins:
+        starts = np.append(starts, n_bins)
+    pieces = [
+        np.arange(lo, max(lo, hi - lag_bins))
+        for lo, hi in zip(starts[:-1], starts[1:], strict=True)
+    ]
+    return np.concatenate([np.zeros(0, dtype=np.int64), *pieces]).astype(np.int64)
+
+
+def r2_at_best_lag(y_true, y_pred, max_lag_bins: int, trial_starts=None) -> tuple[float, int]:
+    """The best R² of ``y_pred[t + lag]`` against ``y_true[t]`` over lags 0..``max_lag_bins``.
+
+    For a prediction that trails the truth (e.g. decoded from spikes that cannot lead the
+    movement); pairs never cross a trial's end. Returns ``(r2, lag_bins)``.
+    """
+    y_true = np.asarray(y_true, dtype=float)
+    y_pred = np.asarray(y_pred, dtype=float)
+    if max_lag_bins < 0:
+        raise ValueError(f"max_lag_bins must be >= 0, got {max_lag_bins}")
+    scores = []
+    for lag in range(max_lag_bins + 1):
+        rows = lagged_pairs(len(y_true), lag, trial_starts)
+        scores.append(r2_score(y_true[rows], y_pred[rows + lag]) if rows.size else -np.inf)
+    best = int(np.argmax(scores))
+    return float(scores[best]), best

@@ -348,12 +348,12 @@ def fit_keeping_speed(base, training, ran):
     the last (ridge, 3 rounds: ITR -10%). ``ran``: episodes of this round's counts labelled
     with what the running decoder decoded. This fits once, measures the slope ``r`` of the
     new outputs on the running decoder's over those bins
-    (:func:`jenkins_env.metrics.velocity_gain`), and fits again on every label divided by
+    (:func:`jenkins_env.evaluation.metrics.velocity_gain`), and fits again on every label divided by
     ``r``: for the shipped decoders, whose fits scale with their labels, that is the first
     fit with its output scaled by ``1 / r``. Returns the decoder and ``r``.
     """
     from jenkins_env.decoders import Episode, fit_decoder, stack_episodes
-    from jenkins_env.metrics import velocity_gain
+    from jenkins_env.evaluation.metrics import velocity_gain
 
     first = fit_decoder(base, training)
     ran = stack_episodes(ran)

@@ -107,7 +107,7 @@ def score_episode(rec: Recording, config) -> Episode:
         return Episode(rec.task.name, rec.index, rec.seed, steps, {}, rec.error, rec.error_step)
     score = _score_reach if rec.task.kind == "reach" else _score_track
     values = score(rec, config)
-    values["decoded_velocity_r2"] = metrics.decoded_velocity_r2(rec.intended, rec.decoded)
+    values["decoded_velocity_r2"] = metrics.r2_score(rec.intended, rec.decoded)
     values["return"] = float(np.sum(rec.rewards))
     return Episode(rec.task.name, rec.index, rec.seed, steps, values)
 
@@ -126,7 +126,7 @@ def _summary(task: Task, episodes: list[Episode], recordings: list[Recording]) -
     summary["success_rate"] = sum(bool(e.metrics.get("success")) for e in episodes) / len(episodes)
     ok = [r for r in recordings if r.error is None]
     summary["decoded_velocity_r2"] = (
-        metrics.decoded_velocity_r2(
+        metrics.r2_score(
             np.concatenate([r.intended for r in ok]), np.concatenate([r.decoded for r in ok])
         )
         if ok
