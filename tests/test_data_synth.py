@@ -8,7 +8,7 @@ import pytest
 
 from jenkins_env.commands.data import main
 from jenkins_env.data import default_session_path, read_session, split_session, synthesize_session
-from jenkins_env.data import writer as data_writer
+from jenkins_env.data import synth_nwb as data_writer
 from jenkins_env.data.decodability import ridge_decodability
 from jenkins_env.data.session import MOVEMENT_KINDS
 from jenkins_env.data.stats import EPOCHS, REAL_MOVE_EPOCH, epoch_session, session_stats

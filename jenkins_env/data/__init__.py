@@ -10,7 +10,8 @@ layout; ``default_session_path()`` is the embedded default (generated once into 
 from jenkins_env.data.reader import read_session
 from jenkins_env.data.session import NO_EVENT, Session, Trials
 from jenkins_env.data.splits import split_session
-from jenkins_env.data.writer import default_session_path, synthesize_session, write_session
+from jenkins_env.data.synth_nwb import default_session_path, synthesize_session
+from jenkins_env.data.writer import write_session
 
 __all__ = [
     "NO_EVENT",
