@@ -2,9 +2,9 @@
 
 The buses are ``jenkins hw emulate`` in its own process (as a USB adapter would be), spoken
 to by the real dynamixel-sdk; the loop is ``jenkins_env.hw.teleop.run`` on the shipped
-transformer encoder and MLP decoder. A tick is the env's hardware step: Sync Read of the
-leader's six positions, FK, encoder, decoder, cursor filter, IK, Sync Write of the
-follower's six goals, and the follower's Sync Read health check. Reported: the tick's work
+transformer encoder and MLP decoder. A tick is the env's hardware step: the Sync Reads of
+both arms' six positions (sent together: the follower's is its bus check), FK, encoder,
+decoder, cursor filter, IK and the Sync Write of the follower's six goals. Reported: the tick's work
 time (median, 99th percentile as a share of the budget, missed ticks) and the median time
 of each stage, the median of ``ctx.repeats`` runs. A real bus adds the USB adapter's
 latency to each Sync Read (set its latency timer to 1 ms).
@@ -30,7 +30,7 @@ from bench.timing import StageTimer, repeated, row
 REPLY_LATENCY_MS = 100.0
 """Generous reply timeouts (~0.2 s): the emulator process may wait for a busy CPU. A reply
 that comes sooner is read at once, so this does not slow the ticks measured."""
-STAGES = ("leader_sync_read", "encoder", "decoder", "ik", "follower_sync_write", "follower_check")
+STAGES = ("arms_sync_read", "encoder", "decoder", "ik", "follower_sync_write")
 
 
 def _calibration(arm: str):
@@ -54,12 +54,11 @@ def _instrument(envs, controller) -> StageTimer:
 
     plant = plant_of(envs)
     timer = StageTimer(STAGES)
-    timer.wrap(plant.leader, "read_joints", "leader_sync_read")
+    timer.wrap(plant.follower, "read_joints_with", "arms_sync_read")
     timer.wrap(envs.unwrapped.encoder, "step", "encoder")
     timer.wrap(controller, "act", "decoder")
     timer.wrap(plant.ik["follower"].solver, "solve", "ik")
     timer.wrap(plant.follower, "send_targets", "follower_sync_write")
-    timer.wrap(plant.follower, "read_joints", "follower_check")
     return timer
 
 

@@ -18,8 +18,10 @@ bus side. Every call holds a lock, so a watchdog thread may share the bus.
 
 from __future__ import annotations
 
+import contextlib
+import select
 import threading
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
 import dynamixel_sdk as sdk
@@ -120,6 +122,26 @@ class _PortHandler(sdk.PortHandler):
     def setPacketTimeout(self, packet_length):  # noqa: N802 - the SDK's name
         self.packet_start_time = self.getCurrentTime()
         self.packet_timeout = self.tx_time_per_byte * packet_length + 2.0 * self.latency_ms + 2.0
+
+    def readPort(self, length):  # noqa: N802 - the SDK's name
+        """The SDK's read, but one that finds no byte waits for one instead of returning.
+
+        The SDK polls its non-blocking port in a loop until a packet's timeout; this read
+        sleeps in ``select`` until a byte arrives or that timeout passes, so a process waiting
+        for a reply leaves the CPU to whoever must send it (an emulator on the same machine)
+        and wakes as soon as it comes. What is read, and when a read times out, are the SDK's.
+        """
+        data = self.ser.read(length)
+        if data or length <= 0:
+            return data
+        remaining_ms = self.packet_timeout - self.getTimeSinceStart()
+        if remaining_ms <= 0:
+            return data
+        try:
+            ready, _, _ = select.select([self.ser.fileno()], [], [], remaining_ms / 1e3 + 1e-4)
+        except (AttributeError, OSError, ValueError):  # no selectable port: the SDK's polling
+            return data
+        return self.ser.read(length) if ready else data
 
 
 class MotorBus:
@@ -283,19 +305,29 @@ class MotorBus:
 
     def sync_read(self, name: str, servos: Iterable[str | int] | None = None) -> dict[str, int]:
         """Register ``name`` of several servos (default: all) in one Sync Read, by joint."""
-        reg = register(name)
-        motors = [self.motor(s) for s in servos] if servos is not None else list(self.motors)
-        with self._lock:
-            last: BusError | None = None
-            for _ in range(self.retries + 1):
-                try:
-                    return self._sync_read_once(reg, motors)
-                except (ServoNoReply, ServoCorruptReply) as exc:
-                    last = exc
-            assert last is not None
-            raise type(last)(
-                f"{last} (after {self.retries + 1} tries)", last.servo_id, last.joint
-            ) from None
+        (result,) = sync_read_together([(self, name, servos)])
+        if isinstance(result, BusError):
+            raise result
+        return result
+
+    def _sync_read_motors(self, servos: Iterable[str | int] | None) -> list[Motor]:
+        return [self.motor(s) for s in servos] if servos is not None else list(self.motors)
+
+    def _sync_read_retries(self, reg: Register, motors: list[Motor], first) -> dict[str, int]:
+        """The replies of the Sync Read ``first`` sent (it raises what sending raised), then
+        up to ``retries`` more whole tries; the lock is held."""
+        last: BusError | None = None
+        for attempt in range(self.retries + 1):
+            try:
+                if attempt == 0:
+                    return self._sync_read_replies(reg, motors, first())
+                return self._sync_read_replies(reg, motors, self._sync_read_send(reg, motors))
+            except (ServoNoReply, ServoCorruptReply) as exc:
+                last = exc
+        assert last is not None
+        raise type(last)(
+            f"{last} (after {self.retries + 1} tries)", last.servo_id, last.joint
+        ) from None
 
     def sync_write(self, name: str, values: Mapping[str | int, int]) -> None:
         """Write register ``name`` of several servos in one Sync Write (no reply)."""
@@ -341,19 +373,34 @@ class MotorBus:
         if self._port is not None:
             self._port.is_using = False
 
-    def _sync_read_once(self, reg: Register, motors: list[Motor]) -> dict[str, int]:
+    def _sync_read_send(self, reg: Register, motors: list[Motor]):
+        """Send one Sync Read instruction; what :meth:`_sync_read_replies` needs, or the
+        error that sending raised (the replies' turn raises it, so retries see it there)."""
         # GroupSyncRead discards each status packet's error byte, so the replies are read
-        # here with the SDK's readRx to keep the hardware-alert bit.
+        # with the SDK's readRx to keep the hardware-alert bit.
         group = sdk.GroupSyncRead(self._handler(), self._packets, reg.address, reg.size)
         for motor in motors:
             group.addParam(motor.servo_id)
         try:
             result = group.txPacket()
-            if result != sdk.COMM_SUCCESS:
-                raise PortError(
-                    f"sync read of {reg.name} on {self.port} failed: "
-                    f"{self._packets.getTxRxResult(result)}"
-                )
+        except _SDK_FAILURES as exc:
+            self._release()
+            return ServoCorruptReply(
+                f"sync read of {reg.name} on {self.port}: unreadable reply ({exc!r})"
+            )
+        if result != sdk.COMM_SUCCESS:
+            self._release()
+            return PortError(
+                f"sync read of {reg.name} on {self.port} failed: "
+                f"{self._packets.getTxRxResult(result)}"
+            )
+        return group
+
+    def _sync_read_replies(self, reg: Register, motors: list[Motor], sent) -> dict[str, int]:
+        """Every servo's status packet for the Sync Read ``sent`` (or raise what it failed with)."""
+        if isinstance(sent, BaseException):
+            raise sent
+        try:
             values = {}
             for motor in motors:
                 data, result, error = self._packets.readRx(
@@ -444,6 +491,37 @@ class MotorBus:
             return "Hardware Error Status unreadable"
         bits = [name for bit, name in HARDWARE_ERROR_BITS.items() if data[0] & (1 << bit)]
         return "Hardware Error Status: " + (", ".join(bits) or f"0x{data[0]:02x}")
+
+
+def sync_read_together(
+    reads: Sequence[tuple[MotorBus, str, Iterable[str | int] | None]],
+) -> list[dict[str, int] | BusError]:
+    """One Sync Read on each of several buses, ``(bus, register, servos or None)``, at once.
+
+    Every instruction goes out before any reply is awaited, so the buses' round trips
+    overlap (two arms on two adapters wait for one USB latency, not two); then each bus's
+    replies are read in turn, with its own retries (as :meth:`MotorBus.sync_read`). Each
+    bus is locked from its instruction to its last reply. Per read: the values by joint,
+    or the :class:`BusError` it failed with (returned, so that the caller knows whose).
+    """
+    with contextlib.ExitStack() as locks:
+        started = []
+        try:
+            for bus, name, servos in reads:
+                reg, motors = register(name), bus._sync_read_motors(servos)
+                locks.enter_context(bus._lock)
+                started.append((bus, reg, motors, bus._sync_read_send(reg, motors)))
+        except BaseException:
+            for bus, *_ in started:
+                bus._release()
+            raise
+        results: list[dict[str, int] | BusError] = []
+        for bus, reg, motors, sent in started:
+            try:
+                results.append(bus._sync_read_retries(reg, motors, lambda sent=sent: sent))
+            except BusError as exc:  # the other buses' replies are still read
+                results.append(exc)
+        return results
 
 
 def _encode(reg: Register, value: int, motor: Motor) -> bytes:

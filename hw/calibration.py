@@ -13,6 +13,7 @@ range gives the joint limits. One JSON file per arm; loading it checks the IDs a
 
 from __future__ import annotations
 
+import functools
 import json
 import sys
 import threading
@@ -75,18 +76,19 @@ class Calibration:
     @property
     def lower_limits(self) -> np.ndarray:
         """Lowest swept joint angle (rad), shape (6,)."""
-        ends = self.to_radians(
-            [[j.range_min for j in self.joints], [j.range_max for j in self.joints]]
-        )
-        return ends.min(axis=0)
+        return self._swept_ends.min(axis=0)
 
     @property
     def upper_limits(self) -> np.ndarray:
         """Highest swept joint angle (rad), shape (6,)."""
-        ends = self.to_radians(
+        return self._swept_ends.max(axis=0)
+
+    @functools.cached_property
+    def _swept_ends(self) -> np.ndarray:
+        """Joint angles (rad) of the swept range's ends, (2, 6); a calibration never changes."""
+        return self.to_radians(
             [[j.range_min for j in self.joints], [j.range_max for j in self.joints]]
         )
-        return ends.max(axis=0)
 
     def to_radians(self, ticks) -> np.ndarray:
         """Joint angles (rad) of present positions after homing (ticks, last axis 6)."""
@@ -98,11 +100,11 @@ class Calibration:
         offset = (np.asarray(radians, dtype=float) - self._mid) * self._direction / RAD_PER_TICK
         return np.rint(offset + CENTER_TICKS).astype(np.int64)
 
-    @property
+    @functools.cached_property
     def _mid(self) -> np.ndarray:
         return np.array([j.mid_range_rad for j in self.joints])
 
-    @property
+    @functools.cached_property
     def _direction(self) -> np.ndarray:
         return np.array([j.direction for j in self.joints], dtype=float)
 

@@ -19,7 +19,7 @@ from jenkins_env.arm import Arm, validate_joint_vector
 from jenkins_env.constants import BIN_S, JOINT_NAMES
 from jenkins_env.errors import JenkinsError
 
-from .bus import DEFAULT_LATENCY_MS, BusError, MotorBus
+from .bus import DEFAULT_LATENCY_MS, BusError, MotorBus, sync_read_together
 from .calibration import (
     Calibration,
     configure_servos,
@@ -128,6 +128,28 @@ class DynamixelArm(Arm):
         present = self._guarded(lambda: self.bus.sync_read("present_position"))
         return self.calibration.to_radians([present[j] for j in JOINT_NAMES])
 
+    def read_joints_with(self, leader) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`read_joints` and ``leader.read_joints()`` (a :class:`LeaderArm`) at once.
+
+        Both Sync Reads go out before either reply is awaited, so the two buses' round trips
+        overlap. A failure of the follower's read turns its torque off, as every bus error
+        of the follower does; then the failure (the follower's first) is raised.
+        """
+        require_calibration(self.calibration)
+        self._check_open()
+        mine, theirs = sync_read_together(
+            [(self.bus, "present_position", None), (leader.bus, "present_position", None)]
+        )
+        if isinstance(mine, BusError):
+            self.torque_off()
+            raise mine
+        if isinstance(theirs, BusError):
+            raise theirs
+        return (
+            self.calibration.to_radians([mine[j] for j in JOINT_NAMES]),
+            leader.calibration.to_radians([theirs[j] for j in JOINT_NAMES]),
+        )
+
     def send_targets(self, targets: np.ndarray) -> np.ndarray:
         require_calibration(self.calibration)
         self._check_open()
@@ -146,13 +168,15 @@ class DynamixelArm(Arm):
         self.watchdog.start()
         return sent.copy()
 
-    def tick(self) -> None:
+    def tick(self, check: bool = True) -> None:
         """Check the bus, wait for the 20 ms deadline, then feed the watchdog.
 
         The check is a Sync Read of the present joints (kept in ``last_joints``): Sync Writes
         get no reply, so without it a servo that stopped answering would go unnoticed.
+        ``check=False`` leaves it to the caller, who reads the joints right after the tick
+        (:meth:`read_joints_with`, as the hardware env does with the leader's).
         """
-        if self.calibration is not None:
+        if check and self.calibration is not None:
             self.last_joints = self.read_joints()
         self.clock.wait()
         self.watchdog.feed()

@@ -4,13 +4,14 @@ Teleoperation is ``JenkinsReach-v0`` with ``backend="hardware", intention="live"
 (:class:`jenkins_env.envs.intention.LiveUser`, :class:`jenkins_env.envs.plant.HardwarePlant`)
 and the decoder driven by the evaluation runner's episode loop
 (:func:`jenkins_env.evaluation.runner.run_wave`): the same loop as every evaluation, nothing
-of it here. Each 20 ms tick the env reads the leader (one Sync Read), encodes its hand-space
+of it here. Each 20 ms tick the env reads both arms (one Sync Read each, sent together: the
+follower's checks its bus, and the two round trips overlap), encodes the leader's hand-space
 velocity over the last bin (forward kinematics; the 40-bin look-ahead holds it, since nobody
 knows the future) into one bin of spike counts, the decoder decodes them back, the cursor
 filter (:mod:`jenkins_env.filters`; ``--decay 0.95 --smoothing 0`` gives the paper's)
 integrates the decoded velocity, IK turns the cursor into the follower's joint targets (one
-Sync Write, the gripper following the leader's trigger) and the follower's tick checks its
-bus and waits for the deadline. The episode has no task (its path rests at the centre); it
+Sync Write, the gripper following the leader's trigger) and the follower's tick waits for
+the deadline. The episode has no task (its path rests at the centre); it
 ends after ``seconds`` or on Ctrl-C, and torque goes off on any exit. The command is
 :mod:`jenkins_env.commands.teleop`.
 """

@@ -108,6 +108,29 @@ def test_persistent_faults_raise_errors_naming_the_servo(emulator, bus):
     assert bus.read("present_position", 2) == 1500  # the stale reply was flushed
 
 
+def test_sync_reads_of_two_buses_go_out_together(emulator, bus):
+    from jenkins_env.hw.bus import sync_read_together
+
+    with (
+        BusEmulator.koch("leader", positions=[2100] * 6) as other,
+        MotorBus.koch(other.port, "leader", retries=1, latency_ms=LATENCY_MS) as leader,
+    ):
+        mine, theirs = sync_read_together(
+            [(bus, "present_position", None), (leader, "present_position", ["gripper"])]
+        )
+        assert mine == bus.sync_read("present_position") and theirs == {"gripper": 2100}
+        emulator.corrupt_replies(6)  # retried, on its own bus
+        other.vanish(6)
+        mine, theirs = sync_read_together(
+            [(bus, "present_position", None), (leader, "present_position", None)]
+        )
+        assert mine["gripper"] == 3500
+        assert isinstance(theirs, ServoNoReply) and theirs.joint == "gripper"
+        assert bus.sync_read("present_position")["gripper"] == 3500  # both ports still usable
+        with pytest.raises(ServoNoReply, match="gripper"):
+            leader.sync_read("present_position")
+
+
 def test_hardware_alert_names_the_cause_and_reboot_clears_it(emulator, bus):
     emulator.hardware_alert(4)
     with pytest.raises(HardwareAlert, match=r"servo 4 \(wrist_flex\).*overheating"):

@@ -126,7 +126,8 @@ class HardwarePlant:
     """The real follower on its Dynamixel bus (``jenkins_env.hw.follower.DynamixelArm``), and the leader.
 
     The follower moves to the IK solution of each cursor position; ``step`` waits for its
-    20 ms tick (whose Sync Read of the present joints is the follower's state). The leader of
+    20 ms tick (whose Sync Read of the present joints is the follower's state; with a leader,
+    both arms' Sync Reads go out together right after the deadline). The leader of
     a real Koch pair is moved by a person (torque off), so it is never driven: with
     ``leader_port`` the real leader is read each tick (``jenkins_env.hw.leader.LeaderArm``)
     and reported, and the follower's gripper follows its trigger (``intention="live"``
@@ -183,13 +184,22 @@ class HardwarePlant:
         else:
             self.ik["leader"].solve(commands["leader"])
         self.follower.send_targets(targets)
-        self.follower.tick()
-        return self.states(self.follower.last_joints)
+        if self.leader is None:
+            self.follower.tick()
+            return self.states(self.follower.last_joints)
+        # The tick's check of the follower's bus is the Sync Read right after the deadline,
+        # sent with the leader's: one round trip for both arms, both read at the same time.
+        self.follower.tick(check=False)
+        follower_q, self._leader_q = self.follower.read_joints_with(self.leader)
+        self.follower.last_joints = follower_q
+        return self.states(follower_q, self._leader_q)
 
-    def states(self, follower_q: np.ndarray | None = None) -> dict[str, ArmState]:
-        """Both arms now; ``follower_q`` (rad) when the follower's joints were just read."""
+    def states(
+        self, follower_q: np.ndarray | None = None, leader_q: np.ndarray | None = None
+    ) -> dict[str, ArmState]:
+        """Both arms now; ``follower_q``, ``leader_q`` (rad) when their joints were just read."""
         if self.leader is not None:
-            self._leader_q = self.leader.read_joints()
+            self._leader_q = self.leader.read_joints() if leader_q is None else leader_q
         joints = {
             "follower": self.follower.read_joints() if follower_q is None else follower_q,
             "leader": self.ik["leader"].q.copy() if self.leader is None else self._leader_q,
