@@ -296,25 +296,29 @@ def batch_infos(infos: list[dict]) -> dict:
     copy as gymnasium does.
     """
     n, first, out = len(infos), infos[0], {}
-    if any(info.keys() != first.keys() for info in infos):
+    mask = np.ones(n, dtype=np.bool_)
+    keys = first.keys()
+    if any(info.keys() != keys for info in infos):
         return _add_infos(infos)
     for key, value in first.items():
-        values = [info[key] for info in infos]
         kind = type(value)
-        if any(type(v) is not kind for v in values):
+        values = [info[key] for info in infos]
+        if n > 1 and any(type(v) is not kind for v in values):
             return _add_infos(infos)
-        if kind is dict:
+        if kind is np.ndarray:
+            shape, dtype = value.shape, value.dtype
+            if n > 1 and any(v.shape != shape or v.dtype != dtype for v in values):
+                return _add_infos(infos)
+            array = value[None].copy() if n == 1 else np.array(values)
+        elif kind is dict:
             array = batch_infos(values)
         elif kind in (int, float, bool) or issubclass(kind, np.number):
             array = np.array(values, dtype=kind)
-        elif kind is np.ndarray:
-            if any(v.shape != value.shape or v.dtype != value.dtype for v in values):
-                return _add_infos(infos)
-            array = np.stack(values)
         else:
             array = np.empty(n, dtype=object)
             array[:] = values
-        out[key], out[f"_{key}"] = array, np.ones(n, dtype=np.bool_)
+        out[key] = array
+        out[f"_{key}"] = mask.copy()
     return out
 
 
