@@ -1,10 +1,10 @@
 """Safety and timing for the hardware loop: the 20 ms tick clock, a watchdog, calibration guard.
 
 ``TickClock`` paces a loop at one tick per ``BIN_S`` and keeps its timing statistics.
-``Watchdog`` runs on its own thread: when the loop has not fed it for ``period + margin``
-seconds (the loop stalled: a slow decoder, a hung call), it calls ``on_trip`` once, which
-the arm uses to hold position (goal := present). ``require_calibration`` refuses motion
-before a calibration is loaded.
+``Watchdog`` runs on its own thread, asleep until a feed would be overdue: when the loop
+has not fed it for ``period + margin`` seconds (the loop stalled: a slow decoder, a hung
+call), it calls ``on_trip`` once, which the arm uses to hold position (goal := present).
+``require_calibration`` refuses motion before a calibration is loaded.
 """
 
 from __future__ import annotations
@@ -150,9 +150,16 @@ class Watchdog:
         self._thread = None
 
     def _watch(self) -> None:
+        # Asleep until the moment a missed feed would trip it (re-armed by the feeds that
+        # came meanwhile), not polling: a fed watchdog wakes about once per timeout.
         poll = max(0.002, self.timeout_s / 10)
-        while not self._stop.wait(poll):
-            if self._tripped.is_set() or time.perf_counter() - self._last_feed < self.timeout_s:
+        while True:
+            delay = poll
+            if not self._tripped.is_set():
+                delay = self._last_feed + self.timeout_s - time.perf_counter()
+            if delay > 0:
+                if self._stop.wait(delay):
+                    return
                 continue
             self._tripped.set()
             try:
