@@ -11,7 +11,8 @@ import argparse
 import time
 from pathlib import Path
 
-from jenkins_env.commands.output import add_json_flag, emit, fail
+from jenkins_env.commands.output import add_json_flag
+from jenkins_env.commands.shared import run_command
 
 
 def build_parser(prog: str) -> argparse.ArgumentParser:
@@ -58,15 +59,12 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
 
 
 def main(argv: list[str], prog: str = "jenkins data") -> int:
-    args = build_parser(prog).parse_args(argv)
     from jenkins_env.errors import DataError
 
-    try:
-        result = {"synth": synth, "info": info, "fetch": fetch}[args.command](args)
-    except (DataError, ValueError) as error:
-        return fail(str(error), args.json)
-    emit(result, args.json)
-    return 0
+    def run(args) -> dict:
+        return {"synth": synth, "info": info, "fetch": fetch}[args.command](args)
+
+    return run_command(build_parser(prog), argv, run, (DataError, ValueError))
 
 
 def synth(args) -> dict:

@@ -7,8 +7,12 @@ from __future__ import annotations
 
 import argparse
 
-from jenkins_env.commands.output import add_json_flag, emit, fail
-from jenkins_env.commands.shared import progress_wanted
+from jenkins_env.commands.output import add_json_flag
+from jenkins_env.commands.shared import progress_wanted, run_command
+from jenkins_env.errors import JenkinsError
+
+ERRORS = (JenkinsError, ValueError, FileNotFoundError)
+"""The errors that fail the command with exit status 1."""
 
 
 def build_parser(prog: str) -> argparse.ArgumentParser:
@@ -50,26 +54,23 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
 
 
 def main(argv: list[str], prog: str = "jenkins demo") -> int:
-    args = build_parser(prog).parse_args(argv)
-    if args.seconds is not None and not args.seconds > 0:
-        return fail(f"--seconds must be positive, got {args.seconds}", args.json)
-    from jenkins_env.demo import run_demo
-    from jenkins_env.errors import JenkinsError
+    return run_command(build_parser(prog), argv, _demo, ERRORS)
 
-    try:
-        result = run_demo(
-            args.out,
-            trajectory=args.trajectory,
-            seconds=args.seconds,
-            encoder=args.encoder,
-            decoder=args.decoder,
-            seed=args.seed,
-            decay=args.decay,
-            smoothing_s=args.smoothing,
-            intention=args.intention,
-            progress=progress_wanted(args.json),
-        )
-    except (JenkinsError, ValueError, FileNotFoundError) as exc:
-        return fail(str(exc), args.json)
-    emit(result, args.json)
-    return 0
+
+def _demo(args) -> dict:
+    if args.seconds is not None and not args.seconds > 0:
+        raise ValueError(f"--seconds must be positive, got {args.seconds}")
+    from jenkins_env.demo import run_demo
+
+    return run_demo(
+        args.out,
+        trajectory=args.trajectory,
+        seconds=args.seconds,
+        encoder=args.encoder,
+        decoder=args.decoder,
+        seed=args.seed,
+        decay=args.decay,
+        smoothing_s=args.smoothing,
+        intention=args.intention,
+        progress=progress_wanted(args.json),
+    )

@@ -8,8 +8,12 @@ from __future__ import annotations
 
 import argparse
 
-from jenkins_env.commands.output import add_json_flag, emit, fail
-from jenkins_env.commands.shared import progress_wanted
+from jenkins_env.commands.output import add_json_flag
+from jenkins_env.commands.shared import progress_wanted, run_command
+from jenkins_env.errors import JenkinsError
+
+ERRORS = (JenkinsError, ValueError, KeyError, FileNotFoundError)
+"""The errors that fail the command with exit status 1."""
 
 
 def build_parser(prog: str) -> argparse.ArgumentParser:
@@ -32,27 +36,26 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
 
 
 def main(argv: list[str], prog: str = "jenkins eval encoder") -> int:
-    args = build_parser(prog).parse_args(argv)
+    return run_command(build_parser(prog), argv, _evaluate, ERRORS, message=str)
+
+
+def _evaluate(args) -> tuple[dict, int]:
+    """The figures, and exit status 1 when the run leaves the stability bound."""
     from jenkins_env.data import default_session_path, read_session
     from jenkins_env.encoders import load_encoder
     from jenkins_env.encoders.evaluate import evaluate_encoder
-    from jenkins_env.errors import JenkinsError
 
-    try:
-        if not args.seconds > 0 or args.streams < 1:
-            raise ValueError("--seconds must be positive and --streams at least 1")
-        session = read_session(args.nwb or default_session_path())
-        encoder = load_encoder(args.encoder, n_units=session.n_units)
-        result = evaluate_encoder(
-            encoder,
-            session,
-            seconds=args.seconds,
-            n_streams=args.streams,
-            decoders=() if args.decoders == "none" else tuple(args.decoders.split(",")),
-            seed=args.seed,
-            progress=progress_wanted(args.json),
-        )
-    except (JenkinsError, ValueError, KeyError, FileNotFoundError) as exc:
-        return fail(str(exc), args.json)
-    emit(result, args.json)
-    return 0 if result["stability"]["within_bound"] else 1
+    if not args.seconds > 0 or args.streams < 1:
+        raise ValueError("--seconds must be positive and --streams at least 1")
+    session = read_session(args.nwb or default_session_path())
+    encoder = load_encoder(args.encoder, n_units=session.n_units)
+    result = evaluate_encoder(
+        encoder,
+        session,
+        seconds=args.seconds,
+        n_streams=args.streams,
+        decoders=() if args.decoders == "none" else tuple(args.decoders.split(",")),
+        seed=args.seed,
+        progress=progress_wanted(args.json),
+    )
+    return result, 0 if result["stability"]["within_bound"] else 1

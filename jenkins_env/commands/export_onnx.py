@@ -8,7 +8,12 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from jenkins_env.commands.output import add_json_flag, emit, fail
+from jenkins_env.commands.output import add_json_flag
+from jenkins_env.commands.shared import run_command
+from jenkins_env.errors import JenkinsError
+
+ERRORS = (JenkinsError, KeyError, ValueError)
+"""The errors that fail the command with exit status 1."""
 
 
 def build_parser(prog: str) -> argparse.ArgumentParser:
@@ -21,13 +26,10 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
 
 
 def main(argv: list[str], prog: str = "jenkins export-onnx") -> int:
-    args = build_parser(prog).parse_args(argv)
-    from jenkins_env.errors import JenkinsError
+    return run_command(build_parser(prog), argv, _export, ERRORS, message=str)
+
+
+def _export(args) -> dict:
     from jenkins_env.onnx_export import export_pair
 
-    try:
-        result = export_pair(args.encoder, args.decoder, Path(args.out))
-    except (JenkinsError, KeyError, ValueError) as exc:
-        return fail(str(exc), args.json)
-    emit(result, args.json)
-    return 0
+    return export_pair(args.encoder, args.decoder, Path(args.out))

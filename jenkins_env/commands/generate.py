@@ -9,8 +9,12 @@ import argparse
 import sys
 from pathlib import Path
 
-from jenkins_env.commands.output import add_json_flag, emit, fail
-from jenkins_env.commands.shared import error_message
+from jenkins_env.commands.output import add_json_flag
+from jenkins_env.commands.shared import run_command
+from jenkins_env.errors import JenkinsError
+
+ERRORS = (JenkinsError, KeyError, ValueError)
+"""The errors that fail the command with exit status 1."""
 
 
 def build_parser(prog: str) -> argparse.ArgumentParser:
@@ -34,22 +38,20 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
 
 
 def main(argv: list[str], prog: str = "jenkins generate") -> int:
-    args = build_parser(prog).parse_args(argv)
-    from jenkins_env.errors import JenkinsError
+    return run_command(build_parser(prog), argv, _generate, ERRORS)
+
+
+def _generate(args) -> dict:
     from jenkins_env.evaluation.generate import generate
 
-    try:
-        result = generate(
-            Path(args.out),
-            encoder=args.encoder,
-            trajectory=args.trajectory,
-            seconds=args.seconds,
-            decoder=args.decoder,
-            seed=args.seed,
-        )
-    except (JenkinsError, KeyError, ValueError) as error:
-        return fail(error_message(error), args.json)
+    result = generate(
+        Path(args.out),
+        encoder=args.encoder,
+        trajectory=args.trajectory,
+        seconds=args.seconds,
+        decoder=args.decoder,
+        seed=args.seed,
+    )
     if not args.json:
         print(f"wrote {result['out']}", file=sys.stderr)
-    emit(result, args.json)
-    return 0
+    return result

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import argparse
 
-from jenkins_env.commands.output import add_json_flag, emit, fail
+from jenkins_env.commands.output import add_json_flag, fail
+from jenkins_env.commands.shared import run_command
 
 
 def build_parser(prog: str) -> argparse.ArgumentParser:
@@ -18,14 +19,15 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
 
 
 def main(argv: list[str], prog: str = "jenkins hw scan") -> int:
-    args = build_parser(prog).parse_args(argv)
     from jenkins_env.hw.bus import BusError
+
+    return run_command(build_parser(prog), argv, _scan, (BusError, ValueError))
+
+
+def _scan(args) -> dict | int:
     from jenkins_env.hw.scan import scan
 
-    try:
-        result = scan(args.port, args.baud)
-    except (BusError, ValueError) as exc:
-        return fail(str(exc), args.json)
+    result = scan(args.port, args.baud)
     if not result["servos"]:
         return fail(
             f"no servo answered on {args.port} at {args.baud} baud: check the power and the "
@@ -33,11 +35,8 @@ def main(argv: list[str], prog: str = "jenkins hw scan") -> int:
             args.json,
         )
     if args.json:
-        emit(result, True)
-    else:
-        for servo in result["servos"]:
-            print(
-                f"ID {servo['id']:>3}  {servo['model']:<12} (model number {servo['model_number']})"
-            )
-        print(f"Koch arm: {result['koch_arm'] or 'not a complete Koch arm'}")
+        return result
+    for servo in result["servos"]:
+        print(f"ID {servo['id']:>3}  {servo['model']:<12} (model number {servo['model_number']})")
+    print(f"Koch arm: {result['koch_arm'] or 'not a complete Koch arm'}")
     return 0

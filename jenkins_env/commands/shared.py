@@ -32,14 +32,23 @@ def error_message(error: BaseException) -> str:
     return error.args[0] if isinstance(error, KeyError) and error.args else str(error)
 
 
-def report(work, as_json: bool, errors: tuple[type[BaseException], ...]) -> int:
-    """Run ``work()`` and print its result dict; an error among ``errors`` fails with exit 1."""
+def run_command(parser: argparse.ArgumentParser, argv, work, errors=(), *, message=error_message):
+    """Parse ``argv`` with ``parser``, run ``work(args)`` and print what it returns.
+
+    ``work`` returns the result (exit status 0), ``(result, exit status)``, or an exit status
+    when it has reported already; an error among ``errors`` fails with exit 1, its
+    ``message(error)`` on stderr (and as JSON with ``--json``).
+    """
+    args = parser.parse_args(argv)
     try:
-        result = work()
+        outcome = work(args)
     except errors as error:
-        return fail(error_message(error), as_json)
-    emit(result, as_json)
-    return 0
+        return fail(message(error), args.json)
+    if isinstance(outcome, int):
+        return outcome
+    result, code = outcome if isinstance(outcome, tuple) else (outcome, 0)
+    emit(result, args.json)
+    return code
 
 
 def add_suite_flags(parser: argparse.ArgumentParser, num_envs: int) -> None:

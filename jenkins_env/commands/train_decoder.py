@@ -9,8 +9,8 @@ import argparse
 import shlex
 from pathlib import Path
 
-from jenkins_env.commands.output import add_json_flag, emit, fail
-from jenkins_env.commands.shared import progress_wanted
+from jenkins_env.commands.output import add_json_flag
+from jenkins_env.commands.shared import progress_wanted, run_command
 from jenkins_env.decoders.mlp import MLPConfig
 
 DEFAULT_OUT = Path("runs") / "decoder"
@@ -62,12 +62,12 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
 
 
 def main(argv: list[str], prog: str = "jenkins train decoder") -> int:
-    args = build_parser(prog).parse_args(argv)
-    from jenkins_env.data import default_session_path, read_session
     from jenkins_env.errors import JenkinsError
-    from jenkins_env.train.decoder import train_decoders
 
-    try:
+    def train(args) -> dict:
+        from jenkins_env.data import default_session_path, read_session
+        from jenkins_env.train.decoder import train_decoders
+
         config = MLPConfig(
             **{name: getattr(args, name) for name, _, _ in MLP_OPTIONS},
             seed=args.seed,
@@ -77,8 +77,6 @@ def main(argv: list[str], prog: str = "jenkins train decoder") -> int:
         session = read_session(args.nwb or default_session_path(progress=not args.json))
         # The command as typed, from prog and argv (not sys.argv, which differs when embedded).
         command = shlex.join([*prog.split(), *argv])
-        result = train_decoders(session, args.out, config, command, progress_wanted(args.json))
-    except (JenkinsError, OSError, ValueError) as exc:
-        return fail(str(exc), args.json)
-    emit(result, args.json)
-    return 0
+        return train_decoders(session, args.out, config, command, progress_wanted(args.json))
+
+    return run_command(build_parser(prog), argv, train, (JenkinsError, OSError, ValueError))

@@ -9,11 +9,16 @@ import argparse
 from dataclasses import fields
 from pathlib import Path
 
-from jenkins_env.commands.output import add_json_flag, emit, fail
-from jenkins_env.commands.shared import progress_wanted
+from jenkins_env.commands.output import add_json_flag
+from jenkins_env.commands.shared import progress_wanted, run_command
+from jenkins_env.errors import JenkinsError
 from jenkins_env.train.ppo import PPOSettings
 
 DEFAULT = PPOSettings()
+
+
+ERRORS = (JenkinsError, ValueError, FileNotFoundError)
+"""The errors that fail the command with exit status 1."""
 
 
 def build_parser(prog: str) -> argparse.ArgumentParser:
@@ -46,17 +51,14 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
 
 
 def main(argv: list[str], prog: str = "jenkins train ppo") -> int:
-    args = build_parser(prog).parse_args(argv)
+    return run_command(build_parser(prog), argv, _train, ERRORS)
+
+
+def _train(args) -> dict:
     for name in ("timesteps", "obs_window", "n_envs", "eval_episodes"):
         if getattr(args, name) < 1:
-            return fail(f"--{name.replace('_', '-')} must be at least 1", args.json)
-    from jenkins_env.errors import JenkinsError
+            raise ValueError(f"--{name.replace('_', '-')} must be at least 1")
     from jenkins_env.train.ppo import train
 
     settings = PPOSettings(**{f.name: getattr(args, f.name) for f in fields(PPOSettings)})
-    try:
-        result = train(settings, progress=progress_wanted(args.json))
-    except (JenkinsError, ValueError, FileNotFoundError) as exc:
-        return fail(str(exc), args.json)
-    emit(result, args.json)
-    return 0
+    return train(settings, progress=progress_wanted(args.json))

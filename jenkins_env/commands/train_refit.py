@@ -15,8 +15,8 @@ import argparse
 import shlex
 from pathlib import Path
 
-from jenkins_env.commands.output import add_json_flag, emit, fail
-from jenkins_env.commands.shared import add_suite_flags, error_message, progress_wanted, suite_for
+from jenkins_env.commands.output import add_json_flag
+from jenkins_env.commands.shared import add_suite_flags, progress_wanted, run_command, suite_for
 
 
 def build_parser(prog: str) -> argparse.ArgumentParser:
@@ -68,11 +68,11 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
 
 
 def main(argv: list[str], prog: str = "jenkins train refit") -> int:
-    args = build_parser(prog).parse_args(argv)
     from jenkins_env.errors import JenkinsError
-    from jenkins_env.evaluation.refit import refit
 
-    try:
+    def run(args) -> dict:
+        from jenkins_env.evaluation.refit import refit
+
         result = refit(
             args.decoder,
             suite_for(args.suite, args.encoder),
@@ -89,14 +89,14 @@ def main(argv: list[str], prog: str = "jenkins train refit") -> int:
         )
         # The command as typed, from prog and argv (not sys.argv, which differs when embedded).
         checkpoint = result.save(args.out, command=shlex.join([*prog.split(), *argv]))
-    except (JenkinsError, KeyError, OSError, ValueError) as error:
-        return fail(error_message(error), args.json)
-    if not args.json:
-        for score in result.rounds:
-            print(
-                f"round {score.round}: success {score.success_rate:.1%}, "
-                f"ITR {score.itr_bits_per_s:.2f} bits/s, R² {score.decoded_velocity_r2:.2f}"
-            )
-    result = {**result.to_dict(), "checkpoint": checkpoint}
-    emit(result if args.json else {k: v for k, v in result.items() if k != "rounds"}, args.json)
-    return 0
+        if not args.json:
+            for score in result.rounds:
+                print(
+                    f"round {score.round}: success {score.success_rate:.1%}, "
+                    f"ITR {score.itr_bits_per_s:.2f} bits/s, R² {score.decoded_velocity_r2:.2f}"
+                )
+        summary = {**result.to_dict(), "checkpoint": checkpoint}
+        return summary if args.json else {k: v for k, v in summary.items() if k != "rounds"}
+
+    errors = (JenkinsError, KeyError, OSError, ValueError)
+    return run_command(build_parser(prog), argv, run, errors)
