@@ -3,8 +3,10 @@
 Each figure is a ratio to gymnasium's Reacher-v5 measured right before it, the median of
 ``ctx.repeats`` repetitions on the same env. The split times every call of the encoder, the
 IK solvers and the physics tick; "python" is the rest of the step (task, intention, filter,
-info, plumbing). The vector env's CPU time (this process's threads and any child
-processes) gives its env steps per second per busy core. The oracle acts
+info, plumbing). The vector env runs twice: in one process (``workers=1``, with the split)
+and in one process per available core (``workers="auto"``, the headline figure); its CPU
+time (this process's threads and its worker processes) gives its env steps per second per
+busy core, so how it scales with cores shows. The oracle acts
 (``action = info["intended_velocity"]``), so episodes run their normal course.
 """
 
@@ -72,11 +74,11 @@ def bench_single(encoder: str, steps: int, ctx) -> dict:
     return {"encoder": env.encoder.card.get("kind", encoder), **result}
 
 
-def bench_vector(encoder: str, num_envs: int, steps: int, ctx) -> dict:
+def bench_vector(encoder: str, num_envs: int, steps: int, ctx, workers: int | str = 1) -> dict:
     from jenkins_env.envs.vector import JenkinsVectorEnv
 
-    env = JenkinsVectorEnv(num_envs, encoder=encoder)
-    timer = _instrument(env.encoder, getattr(env, "loops", []))
+    env = JenkinsVectorEnv(num_envs, encoder=encoder, workers=workers)
+    timer = _instrument(env.encoder, env.loops if env.workers == 1 else [])
     state = {"info": env.reset(seed=0)[1]}
 
     def step():
@@ -88,7 +90,11 @@ def bench_vector(encoder: str, num_envs: int, steps: int, ctx) -> dict:
 
     result = repeated(measure, ctx)
     env.close()
-    return {"encoder": env.encoder.card.get("kind", encoder), "num_envs": num_envs, **result}
+    kind = env.encoder.card.get("kind", encoder)
+    if env.workers > 1:  # the split is timed in this process only
+        result.pop("ms_per_step")
+        result.pop("share")
+    return {"encoder": kind, "num_envs": num_envs, "workers": env.workers, **result}
 
 
 def _split(result: dict) -> dict:
@@ -107,6 +113,9 @@ def run(ctx) -> dict:
             results[f"vector{num_envs}_transformer"] = bench_vector(
                 "transformer", num_envs, vector_steps, ctx
             )
+        results[f"vector{VECTOR_SIZES[-1]}_transformer_workers"] = bench_vector(
+            "transformer", VECTOR_SIZES[-1], vector_steps, ctx, workers="auto"
+        )
     table = [
         row(
             f"single env, {encoder} encoder",
@@ -117,17 +126,21 @@ def run(ctx) -> dict:
         )
         for encoder in ("transformer", "analytic")
     ]
-    vector = results[f"vector{VECTOR_SIZES[-1]}_transformer"]
+    one = results[f"vector{VECTOR_SIZES[-1]}_transformer"]
+    spread = results[f"vector{VECTOR_SIZES[-1]}_transformer_workers"]
     table.append(
         row(
-            f"{VECTOR_SIZES[-1]} vector envs, transformer encoder",
-            vector["steps_per_s"],
+            f"{VECTOR_SIZES[-1]} vector envs, transformer encoder, {spread['workers']} processes",
+            spread["steps_per_s"],
             "env steps/s",
-            vector["ratio_to_reacher"],
-            steps_per_s_per_busy_core=vector["steps_per_cpu_s"],
-            busy_cores=vector["busy_cores"],
+            spread["ratio_to_reacher"],
+            steps_per_s_per_busy_core=spread["steps_per_cpu_s"],
+            busy_cores=spread["busy_cores"],
             cores_available=results["cores_available"],
-            **_split(vector),
+            one_process_steps_per_s=one["steps_per_s"],
+            one_process_ratio=one["ratio_to_reacher"],
+            one_process_steps_per_s_per_busy_core=one["steps_per_cpu_s"],
+            **_split(one),
         )
     )
     return {**results, "table": table}
