@@ -172,6 +172,11 @@ class CardDecoder(ABC):
         self.n_units = int(card["n_units"])
         self.window_bins = int(card.get("window_bins", DECODER_WINDOW_BINS))
 
+    @classmethod
+    def from_checkpoint(cls, checkpoint: Checkpoint):
+        """The decoder a checkpoint holds (every subclass is built from its card and weights)."""
+        return cls(checkpoint.card, checkpoint.weights)
+
     def to_checkpoint(self) -> Checkpoint:
         return Checkpoint(card=self.card, weights=self.weights())
 

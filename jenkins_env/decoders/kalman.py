@@ -22,7 +22,6 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from jenkins_env.checkpoint import Checkpoint
 from jenkins_env.constants import BIN_S
 from jenkins_env.decoders.base import CardDecoder, stack_episodes
 from jenkins_env.decoders.windows import check_counts, trial_bounds
@@ -80,10 +79,6 @@ class KalmanDecoder(CardDecoder):
         self._eye = np.eye(n)
         self._history = np.zeros((self.lag_bins + 1, u))
         self.reset()
-
-    @classmethod
-    def from_checkpoint(cls, checkpoint: Checkpoint) -> KalmanDecoder:
-        return cls(checkpoint.card, checkpoint.weights)
 
     def weights(self) -> dict[str, torch.Tensor]:
         return dict(self._tensors)

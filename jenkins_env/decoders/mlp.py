@@ -22,7 +22,6 @@ import torch
 from torch import nn
 from tqdm import tqdm
 
-from jenkins_env.checkpoint import Checkpoint
 from jenkins_env.constants import BIN_S, DECODER_WINDOW_BINS
 from jenkins_env.decoders.base import CardDecoder, stack_episodes
 from jenkins_env.decoders.windows import (
@@ -152,10 +151,6 @@ class MLPDecoder(CardDecoder):
         self._w3 = np.ascontiguousarray(params["4.weight"].T * vel_std, dtype=np.float32)
         self._b3 = (params["4.bias"] * vel_std + vel_mean).astype(np.float32)
         self._stream = StreamingWindowedLinear(self._first, self._bias1)
-
-    @classmethod
-    def from_checkpoint(cls, checkpoint: Checkpoint) -> MLPDecoder:
-        return cls(checkpoint.card, checkpoint.weights)
 
     def weights(self) -> dict[str, torch.Tensor]:
         return dict(self._state)

@@ -17,7 +17,6 @@ from dataclasses import dataclass, fields
 import numpy as np
 import torch
 
-from jenkins_env.checkpoint import Checkpoint
 from jenkins_env.constants import BIN_S, DECODER_WINDOW_BINS
 from jenkins_env.decoders.base import CardDecoder, stack_episodes
 from jenkins_env.decoders.windows import (
@@ -78,10 +77,6 @@ class RidgeDecoder(CardDecoder):
         self._by_lag = np.ascontiguousarray(self._grouped.numpy()[group_of_lag])
         self._bias = self._bias_t.numpy().copy()
         self._stream = StreamingWindowedLinear(self._by_lag, self._bias)
-
-    @classmethod
-    def from_checkpoint(cls, checkpoint: Checkpoint) -> RidgeDecoder:
-        return cls(checkpoint.card, checkpoint.weights)
 
     def weights(self) -> dict[str, torch.Tensor]:
         return {"group_weights": self._grouped, "bias": self._bias_t}
