@@ -32,7 +32,12 @@ import numpy as np
 
 from jenkins_env.checkpoint import Checkpoint
 from jenkins_env.constants import DECODER_WINDOW_BINS
-from jenkins_env.decoders.windows import check_counts, trial_bounds
+from jenkins_env.decoders.windows import (
+    StreamingWindowedLinear,
+    check_counts,
+    trial_bounds,
+    windowed_linear,
+)
 from jenkins_env.errors import JenkinsError
 
 
@@ -216,3 +221,31 @@ class CardDecoder(ABC):
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}(n_units={self.n_units})"
+
+
+class WindowedLinearDecoder(CardDecoder):
+    """A decoder whose first stage is a linear filter over the window of counts.
+
+    ``first = b + sum_lag W[lag] @ counts[t - lag]`` (:func:`windowed_linear` over a batch, its
+    streaming twin bin by bin), then ``_head(first)`` is the velocity (the filter itself for
+    the ridge decoder, the rest of the network for the MLP). Subclasses set the filter with
+    :meth:`_set_filter`.
+    """
+
+    def _set_filter(self, by_lag: np.ndarray, bias: np.ndarray) -> None:
+        """``by_lag`` (window, U, H), lag 0 the newest bin, and ``bias`` (H,)."""
+        self._by_lag, self._bias = by_lag, bias
+        self._stream = StreamingWindowedLinear(by_lag, bias)
+
+    def _head(self, first: np.ndarray) -> np.ndarray:
+        return first
+
+    def reset(self) -> None:
+        self._stream.reset()
+
+    def step(self, counts) -> np.ndarray:
+        return self._head(self._stream.step(self._one_bin(counts)))
+
+    def predict(self, counts, trial_starts=None) -> np.ndarray:
+        counts, bounds = self._batch(counts, trial_starts)
+        return self._head(windowed_linear(counts, bounds, self._by_lag, self._bias))

@@ -23,15 +23,13 @@ from torch import nn
 from tqdm import tqdm
 
 from jenkins_env.constants import BIN_S, DECODER_WINDOW_BINS
-from jenkins_env.decoders.base import CardDecoder, stack_episodes
+from jenkins_env.decoders.base import WindowedLinearDecoder, stack_episodes
 from jenkins_env.decoders.windows import (
     WINDOW_RULE,
-    StreamingWindowedLinear,
     check_counts,
     pad_trials,
     trial_bounds,
     window_rows,
-    windowed_linear,
 )
 from jenkins_env.errors import CheckpointError
 from jenkins_env.evaluation.metrics import r2_score
@@ -110,7 +108,7 @@ def build_network(n_inputs: int, hidden: tuple[int, int], dropout: float = 0.0) 
     )
 
 
-class MLPDecoder(CardDecoder):
+class MLPDecoder(WindowedLinearDecoder):
     """The paper's MLP; ``predict`` and ``step`` share the folded float32 weights."""
 
     kind = "mlp"
@@ -144,13 +142,11 @@ class MLPDecoder(CardDecoder):
         first = params["0.weight"].reshape(hidden[0], w, u) / count_std
         bias1 = params["0.bias"] - np.einsum("hwu,u->h", first, count_mean)
         by_lag = first[:, ::-1, :].transpose(1, 2, 0)  # (lag, unit, hidden), lag 0 = newest
-        self._first = np.ascontiguousarray(by_lag, dtype=np.float32)
-        self._bias1 = bias1.astype(np.float32)
         self._w2 = np.ascontiguousarray(params["2.weight"].T, dtype=np.float32)
         self._b2 = params["2.bias"].astype(np.float32)
         self._w3 = np.ascontiguousarray(params["4.weight"].T * vel_std, dtype=np.float32)
         self._b3 = (params["4.bias"] * vel_std + vel_mean).astype(np.float32)
-        self._stream = StreamingWindowedLinear(self._first, self._bias1)
+        self._set_filter(np.ascontiguousarray(by_lag, dtype=np.float32), bias1.astype(np.float32))
 
     def weights(self) -> dict[str, torch.Tensor]:
         return dict(self._state)
@@ -164,16 +160,6 @@ class MLPDecoder(CardDecoder):
     def _head(self, first: np.ndarray) -> np.ndarray:
         hidden = np.maximum(first, 0) @ self._w2 + self._b2
         return (np.maximum(hidden, 0) @ self._w3 + self._b3).astype(float)
-
-    def reset(self) -> None:
-        self._stream.reset()
-
-    def step(self, counts) -> np.ndarray:
-        return self._head(self._stream.step(self._one_bin(counts)))
-
-    def predict(self, counts, trial_starts=None) -> np.ndarray:
-        counts, bounds = self._batch(counts, trial_starts)
-        return self._head(windowed_linear(counts, bounds, self._first, self._bias1))
 
     def torch_module(self) -> nn.Module:
         """The stored network with its normalisation: raw window ``(B, 50, U)`` -> ``(B, 2)`` m/s."""

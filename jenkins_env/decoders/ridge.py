@@ -18,15 +18,13 @@ import numpy as np
 import torch
 
 from jenkins_env.constants import BIN_S, DECODER_WINDOW_BINS
-from jenkins_env.decoders.base import CardDecoder, stack_episodes
+from jenkins_env.decoders.base import WindowedLinearDecoder, stack_episodes
 from jenkins_env.decoders.windows import (
     WINDOW_RULE,
-    StreamingWindowedLinear,
     check_counts,
     pad_trials,
     trial_bounds,
     window_rows,
-    windowed_linear,
 )
 from jenkins_env.errors import CheckpointError
 
@@ -54,7 +52,7 @@ class RidgeConfig:
         return fit_ridge(*stack_episodes(episodes).arrays(), self)
 
 
-class RidgeDecoder(CardDecoder):
+class RidgeDecoder(WindowedLinearDecoder):
     """A linear filter over the window: ``v_t = b + sum_lag W[lag] @ counts[t - lag]``."""
 
     kind = "ridge"
@@ -74,9 +72,8 @@ class RidgeDecoder(CardDecoder):
         self._bias_t = bias.double()
         # Window slot s (0 = oldest) is lag window_bins - 1 - s; slots are grouped oldest first.
         group_of_lag = (self.window_bins - 1 - np.arange(self.window_bins)) // group
-        self._by_lag = np.ascontiguousarray(self._grouped.numpy()[group_of_lag])
-        self._bias = self._bias_t.numpy().copy()
-        self._stream = StreamingWindowedLinear(self._by_lag, self._bias)
+        by_lag = np.ascontiguousarray(self._grouped.numpy()[group_of_lag])
+        self._set_filter(by_lag, self._bias_t.numpy().copy())
 
     def weights(self) -> dict[str, torch.Tensor]:
         return {"group_weights": self._grouped, "bias": self._bias_t}
@@ -88,16 +85,6 @@ class RidgeDecoder(CardDecoder):
             folds=int(cv["folds"]),
             alphas=tuple(cv["alphas"]),
         )
-
-    def reset(self) -> None:
-        self._stream.reset()
-
-    def step(self, counts) -> np.ndarray:
-        return self._stream.step(self._one_bin(counts))
-
-    def predict(self, counts, trial_starts=None) -> np.ndarray:
-        counts, bounds = self._batch(counts, trial_starts)
-        return windowed_linear(counts, bounds, self._by_lag, self._bias)
 
 
 def group_features(counts: np.ndarray, bounds: np.ndarray, group: int) -> np.ndarray:
