@@ -45,7 +45,26 @@ class _Physics:
         self.ticks = 0
 
 
-class MujocoArm(Arm):
+class _OnPhysics:
+    """``model`` and ``data`` of the physics an arm or a scene runs on (``self._physics``)."""
+
+    _physics: _Physics
+
+    @property
+    def model(self) -> mujoco.MjModel:
+        return self._physics.model
+
+    @property
+    def data(self) -> mujoco.MjData:
+        return self._physics.data
+
+
+def _copy_of(attribute: str, doc: str) -> property:
+    """A read-only property that hands out a copy of ``attribute``, never the arm's own array."""
+    return property(lambda self: getattr(self, attribute).copy(), doc=doc)
+
+
+class MujocoArm(_OnPhysics, Arm):
     """A Koch v1.1 arm in MuJoCo, possibly sharing its physics with the other arm.
 
     Joint targets go to the position actuators (named like the joints). In a
@@ -74,35 +93,11 @@ class MujocoArm(Arm):
         physics.reset()
         return cls(physics, name)
 
-    @property
-    def model(self) -> mujoco.MjModel:
-        return self._physics.model
-
-    @property
-    def data(self) -> mujoco.MjData:
-        return self._physics.data
-
-    @property
-    def lower_limits(self) -> np.ndarray:
-        return self._lower.copy()
-
-    @property
-    def upper_limits(self) -> np.ndarray:
-        return self._upper.copy()
-
-    @property
-    def max_step(self) -> np.ndarray:
-        return self._max_step.copy()
-
-    @property
-    def home(self) -> np.ndarray:
-        """Joint positions of the ``home`` keyframe (rad)."""
-        return self._home.copy()
-
-    @property
-    def targets(self) -> np.ndarray:
-        """The joint targets last sent (rad)."""
-        return self._targets.copy()
+    lower_limits = _copy_of("_lower", "Lowest joint angle of the model (rad), shape (6,).")
+    upper_limits = _copy_of("_upper", "Highest joint angle of the model (rad), shape (6,).")
+    max_step = _copy_of("_max_step", "Largest joint move in one 20 ms tick (rad), shape (6,).")
+    home = _copy_of("_home", "Joint positions of the ``home`` keyframe (rad).")
+    targets = _copy_of("_targets", "The joint targets last sent (rad).")
 
     def read_joints(self) -> np.ndarray:
         return self._physics.data.qpos[self._qpos_adr].copy()
@@ -143,7 +138,7 @@ class MujocoArm(Arm):
         self._ticks_seen = self._physics.ticks
 
 
-class KochScene:
+class KochScene(_OnPhysics):
     """Leader and follower on one table in one MuJoCo physics (``scene.xml``).
 
     ``tick()`` advances one 20 ms control tick; ``set_target`` moves an arm's target marker;
@@ -160,14 +155,6 @@ class KochScene:
             name: model.body_mocapid[model.body(f"{name}_target").id] for name in ARM_NAMES
         }
         self._renderers: dict[tuple[int, int], mujoco.Renderer] = {}
-
-    @property
-    def model(self) -> mujoco.MjModel:
-        return self._physics.model
-
-    @property
-    def data(self) -> mujoco.MjData:
-        return self._physics.data
 
     @property
     def time(self) -> float:
