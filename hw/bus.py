@@ -19,6 +19,7 @@ bus side. Every call holds a lock, so a watchdog thread may share the bus.
 
 from __future__ import annotations
 
+import atexit
 import contextlib
 from collections.abc import Iterable, Mapping, Sequence
 
@@ -51,6 +52,7 @@ from .port import (
 from .protocol import ERR_ALERT_BIT
 
 __all__ = [
+    "ArmOnBus",
     "DEFAULT_LATENCY_MS",
     "HARDWARE_ERROR_BITS",
     "BusError",
@@ -280,6 +282,40 @@ class MotorBus(ServoPort):
             ) from None
         finally:
             self._release()
+
+
+class ArmOnBus:
+    """An arm on a Koch bus of its own: connected once, closed once (also at interpreter exit)."""
+
+    bus: MotorBus
+    _closed = False
+
+    def _connect(self, port: str, arm: str, setup, **bus_options) -> None:
+        """Open ``arm``'s bus on ``port`` as ``self.bus`` and run ``setup()``; close on failure.
+
+        :meth:`close` is registered to run at exit, so the arm is released however the
+        process ends; when ``setup`` raises, the arm closes and the error propagates.
+        """
+        self.bus = MotorBus.koch(port, arm, **bus_options)
+        self.bus.open()
+        atexit.register(self.close)
+        try:
+            setup()
+        except BaseException:
+            self.close()
+            raise
+
+    def _before_close(self) -> None:
+        """What the arm does on the open bus before it closes (nothing by default)."""
+
+    def close(self) -> None:
+        """Release the arm and close its port (safe to call twice)."""
+        if self._closed:
+            return
+        self._closed = True
+        atexit.unregister(self.close)
+        self._before_close()
+        self.bus.close()
 
 
 def sync_read_together(

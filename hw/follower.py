@@ -9,7 +9,6 @@ position when the loop stalls.
 
 from __future__ import annotations
 
-import atexit
 import time
 from pathlib import Path
 
@@ -19,7 +18,7 @@ from jenkins_env.arm import Arm, validate_joint_vector
 from jenkins_env.constants import BIN_S, JOINT_NAMES
 from jenkins_env.errors import JenkinsError
 
-from .bus import DEFAULT_LATENCY_MS, BusError, MotorBus, sync_read_together
+from .bus import DEFAULT_LATENCY_MS, ArmOnBus, BusError, sync_read_together
 from .calibration import (
     Calibration,
     configure_servos,
@@ -32,7 +31,7 @@ DEFAULT_MAX_STEP_RAD = 0.1
 """Largest change of a joint target per 20 ms tick (rad): 5 rad/s."""
 
 
-class DynamixelArm(Arm):
+class DynamixelArm(ArmOnBus, Arm):
     """The follower arm on ``port``; moves only once a calibration is loaded.
 
     Args:
@@ -73,20 +72,16 @@ class DynamixelArm(Arm):
         self._last_sent: np.ndarray | None = None
         self.last_joints: np.ndarray | None = None
         self._armed = False
-        self._closed = False
-        self.bus = MotorBus.koch(
-            port, "follower", baudrate=baudrate, retries=retries, latency_ms=latency_ms
-        )
-        self.bus.open()
-        atexit.register(self.close)
-        try:
+
+        def setup():
             self.bus.check_models()
             configure_servos(self.bus, None)
             if calibration is not None:
                 self.load_calibration(calibration)
-        except BaseException:
-            self.close()
-            raise
+
+        self._connect(
+            port, "follower", setup, baudrate=baudrate, retries=retries, latency_ms=latency_ms
+        )
 
     @classmethod
     def connect(cls, port: str, calibration=None, **options) -> DynamixelArm:
@@ -207,15 +202,10 @@ class DynamixelArm(Arm):
                     f"distance per joint: {', '.join(far)}; torque is off: check for obstacles"
                 )
 
-    def close(self) -> None:
-        """Stop the watchdog, turn torque off and close the port (safe to call twice)."""
-        if self._closed:
-            return
-        self._closed = True
-        atexit.unregister(self.close)
+    def _before_close(self) -> None:
+        """Stop the watchdog and turn torque off (``close`` then closes the port)."""
         self.watchdog.stop()
         self.torque_off(confirm=self._armed)  # already confirmed off after a bus error
-        self.bus.close()
 
     # -- safety --
     def torque_off(self, confirm: bool = True) -> None:

@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-import atexit
 from pathlib import Path
 
 import numpy as np
 
 from jenkins_env.constants import JOINT_NAMES
 
-from .bus import DEFAULT_LATENCY_MS, MotorBus
+from .bus import DEFAULT_LATENCY_MS, ArmOnBus
 from .calibration import (
     Calibration,
     configure_servos,
@@ -18,7 +17,7 @@ from .calibration import (
 from .control_table import DEFAULT_BAUDRATE
 
 
-class LeaderArm:
+class LeaderArm(ArmOnBus):
     """Reads the leader's joint angles through its calibration; never moves it.
 
     Every servo stays torque off (a person moves the arm); the gripper joint reads as a
@@ -35,18 +34,14 @@ class LeaderArm:
         latency_ms: float = DEFAULT_LATENCY_MS,
     ):
         self.calibration = load_calibration(calibration, "leader")
-        self._closed = False
-        self.bus = MotorBus.koch(
-            port, "leader", baudrate=baudrate, retries=retries, latency_ms=latency_ms
-        )
-        self.bus.open()
-        atexit.register(self.close)
-        try:
+
+        def setup():
             self.calibration.check_bus(self.bus)
             configure_servos(self.bus, self.calibration)
-        except BaseException:
-            self.close()
-            raise
+
+        self._connect(
+            port, "leader", setup, baudrate=baudrate, retries=retries, latency_ms=latency_ms
+        )
 
     @classmethod
     def connect(cls, port: str, calibration, **options) -> LeaderArm:
@@ -61,13 +56,6 @@ class LeaderArm:
         """How far the gripper trigger is pulled in ``joints``: 0 at its low end, 1 at its high."""
         low, high = self.calibration.lower_limits[-1], self.calibration.upper_limits[-1]
         return float(np.clip((joints[-1] - low) / (high - low), 0.0, 1.0))
-
-    def close(self) -> None:
-        if self._closed:
-            return
-        self._closed = True
-        atexit.unregister(self.close)
-        self.bus.close()
 
     def __enter__(self) -> LeaderArm:
         return self
