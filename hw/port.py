@@ -81,30 +81,52 @@ class Motor:
 
 
 class _PortHandler(sdk.PortHandler):
-    """The SDK's port handler with the adapter's latency timer as a setting.
+    """The SDK's port handler with the adapter's latency timer as a setting, and reads that wait.
 
     The SDK waits ``2 * LATENCY_TIMER + 2`` ms (plus the bytes' time) for a status packet,
-    with ``LATENCY_TIMER`` fixed at 16 ms (an FTDI adapter's default).
+    with ``LATENCY_TIMER`` fixed at 16 ms (an FTDI adapter's default). It reads by polling
+    its non-blocking port, a few bytes a call; here one call takes whatever has arrived and
+    hands it out as asked, and a read that finds nothing sleeps in ``select`` until a byte
+    comes or the packet's timeout passes, so a process waiting for a reply leaves the CPU
+    to whoever must send it (an emulator on the same machine) and wakes as soon as it
+    comes. What is read, and when a read times out, are the SDK's.
     """
+
+    READ_CHUNK = 4096
 
     def __init__(self, port_name: str, latency_ms: float):
         super().__init__(port_name)
         self.latency_ms = float(latency_ms)
+        self._unread = bytearray()
 
     def setPacketTimeout(self, packet_length):  # noqa: N802 - the SDK's name
         self.packet_start_time = self.getCurrentTime()
         self.packet_timeout = self.tx_time_per_byte * packet_length + 2.0 * self.latency_ms + 2.0
 
-    def readPort(self, length):  # noqa: N802 - the SDK's name
-        """The SDK's read, but one that finds no byte waits for one instead of returning.
+    def clearPort(self):  # noqa: N802 - the SDK's name
+        self._unread.clear()
+        super().clearPort()
 
-        The SDK polls its non-blocking port in a loop until a packet's timeout; this read
-        sleeps in ``select`` until a byte arrives or that timeout passes, so a process waiting
-        for a reply leaves the CPU to whoever must send it (an emulator on the same machine)
-        and wakes as soon as it comes. What is read, and when a read times out, are the SDK's.
-        """
-        data = self.ser.read(length)
-        if data or length <= 0:
+    def closePort(self):  # noqa: N802 - the SDK's name
+        self._unread.clear()
+        super().closePort()
+
+    def getBytesAvailable(self):  # noqa: N802 - the SDK's name
+        return len(self._unread) + super().getBytesAvailable()
+
+    def readPort(self, length):  # noqa: N802 - the SDK's name
+        if length <= 0:
+            return b""
+        if not self._unread:
+            self._unread += self._arrived()
+        data = bytes(self._unread[:length])
+        del self._unread[:length]
+        return data
+
+    def _arrived(self) -> bytes:
+        """What has arrived; when nothing has, what arrives first before the packet's timeout."""
+        data = self.ser.read(self.READ_CHUNK)
+        if data:
             return data
         remaining_ms = self.packet_timeout - self.getTimeSinceStart()
         if remaining_ms <= 0:
@@ -113,7 +135,7 @@ class _PortHandler(sdk.PortHandler):
             ready, _, _ = select.select([self.ser.fileno()], [], [], remaining_ms / 1e3 + 1e-4)
         except (AttributeError, OSError, ValueError):  # no selectable port: the SDK's polling
             return data
-        return self.ser.read(length) if ready else data
+        return self.ser.read(self.READ_CHUNK) if ready else data
 
 
 class ServoPort:
