@@ -8,7 +8,7 @@ from __future__ import annotations
 import argparse
 
 from jenkins_env.commands.output import add_json_flag
-from jenkins_env.commands.shared import progress_wanted, run_command
+from jenkins_env.commands.shared import add_encoder_flag, progress_wanted, run_command
 from jenkins_env.errors import JenkinsError
 
 ERRORS = (JenkinsError, ValueError, FileNotFoundError)
@@ -26,9 +26,7 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
     parser.add_argument(
         "--seconds", type=float, help="cap on each trajectory's duration (s; default: all of it)"
     )
-    parser.add_argument(
-        "--encoder", default="transformer", help="transformer, analytic or a folder"
-    )
+    add_encoder_flag(parser)
     parser.add_argument(
         "--decoder", default="mlp", help="mlp, ridge, kalman, oracle, ppo or a folder"
     )

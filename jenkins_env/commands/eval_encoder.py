@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 
 from jenkins_env.commands.output import add_json_flag
-from jenkins_env.commands.shared import progress_wanted, run_command
+from jenkins_env.commands.shared import add_encoder_flag, progress_wanted, run_command
 from jenkins_env.errors import JenkinsError
 
 ERRORS = (JenkinsError, ValueError, KeyError, FileNotFoundError)
@@ -18,9 +18,7 @@ ERRORS = (JenkinsError, ValueError, KeyError, FileNotFoundError)
 
 def build_parser(prog: str) -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
-    parser.add_argument(
-        "--encoder", default="transformer", help="transformer, analytic or a folder"
-    )
+    add_encoder_flag(parser)
     parser.add_argument(
         "--decoders",
         default="mlp,ridge,kalman",

@@ -9,7 +9,7 @@ import argparse
 from pathlib import Path
 
 from jenkins_env.commands.output import add_json_flag
-from jenkins_env.commands.shared import run_command
+from jenkins_env.commands.shared import add_encoder_flag, run_command
 from jenkins_env.errors import JenkinsError
 
 ERRORS = (JenkinsError, KeyError, ValueError)
@@ -19,7 +19,7 @@ ERRORS = (JenkinsError, KeyError, ValueError)
 def build_parser(prog: str) -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="onnx", help="output folder (default: ./onnx)")
-    parser.add_argument("--encoder", default="transformer", help="transformer checkpoint or name")
+    add_encoder_flag(parser, "transformer checkpoint or name")
     parser.add_argument("--decoder", default="mlp", help="MLP decoder checkpoint or name")
     add_json_flag(parser)
     return parser

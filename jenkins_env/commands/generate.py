@@ -10,7 +10,7 @@ import sys
 from pathlib import Path
 
 from jenkins_env.commands.output import add_json_flag
-from jenkins_env.commands.shared import run_command
+from jenkins_env.commands.shared import add_encoder_flag, run_command
 from jenkins_env.errors import JenkinsError
 
 ERRORS = (JenkinsError, KeyError, ValueError)
@@ -19,9 +19,7 @@ ERRORS = (JenkinsError, KeyError, ValueError)
 
 def build_parser(prog: str) -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
-    parser.add_argument(
-        "--encoder", default="transformer", help="transformer, analytic or a checkpoint folder"
-    )
+    add_encoder_flag(parser, "transformer, analytic or a checkpoint folder")
     parser.add_argument(
         "--trajectory",
         default="center-out",

@@ -8,6 +8,15 @@ import sys
 from jenkins_env.commands.output import emit, fail
 
 
+def add_encoder_flag(
+    parser: argparse.ArgumentParser,
+    help: str = "transformer, analytic or a folder",
+    default: str = "transformer",
+) -> None:
+    """``--encoder``: the encoder a command runs, a shipped name or a checkpoint folder."""
+    parser.add_argument("--encoder", default=default, help=help)
+
+
 def add_bus_flags(parser: argparse.ArgumentParser, baud_help: str | None = None) -> None:
     """``--baud`` and ``--latency-ms`` of the commands that open a Dynamixel bus."""
     from jenkins_env.hw.bus import DEFAULT_LATENCY_MS

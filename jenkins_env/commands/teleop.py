@@ -10,7 +10,7 @@ import sys
 from pathlib import Path
 
 from jenkins_env.commands.output import add_json_flag, emit, fail
-from jenkins_env.commands.shared import add_bus_flags, progress_wanted
+from jenkins_env.commands.shared import add_bus_flags, add_encoder_flag, progress_wanted
 
 
 def build_parser(prog: str) -> argparse.ArgumentParser:
@@ -23,7 +23,7 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
     parser.add_argument("--follower", required=True, help="serial port of the follower arm")
     parser.add_argument("--leader-calibration", type=Path, default=None)
     parser.add_argument("--follower-calibration", type=Path, default=None)
-    parser.add_argument("--encoder", default="transformer", help="shipped name or checkpoint dir")
+    add_encoder_flag(parser, "shipped name or checkpoint dir")
     parser.add_argument("--decoder", default="mlp", help="shipped name or checkpoint dir")
     parser.add_argument("--seconds", type=float, default=None, help="default: until Ctrl-C")
     parser.add_argument(

@@ -10,7 +10,7 @@ from dataclasses import fields
 from pathlib import Path
 
 from jenkins_env.commands.output import add_json_flag
-from jenkins_env.commands.shared import progress_wanted, run_command
+from jenkins_env.commands.shared import add_encoder_flag, progress_wanted, run_command
 from jenkins_env.errors import JenkinsError
 from jenkins_env.train.ppo import PPOSettings
 
@@ -32,9 +32,7 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
     parser.add_argument(
         "--seed", type=int, default=DEFAULT.seed, help="seed of the policy and the training envs"
     )
-    parser.add_argument(
-        "--encoder", default=DEFAULT.encoder, help="transformer, analytic or a folder"
-    )
+    add_encoder_flag(parser, default=DEFAULT.encoder)
     parser.add_argument("--intention", default=DEFAULT.intention, choices=("feedback", "open_loop"))
     parser.add_argument(
         "--obs-window", type=int, default=DEFAULT.obs_window, help="bins of spikes the agent sees"
