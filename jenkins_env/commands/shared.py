@@ -10,19 +10,19 @@ from jenkins_env.commands.output import emit, fail
 
 def add_encoder_flag(
     parser: argparse.ArgumentParser,
-    help: str = "transformer, analytic or a folder",
+    text: str = "transformer, analytic or a folder",
     default: str = "transformer",
 ) -> None:
     """``--encoder``: the encoder a command runs, a shipped name or a checkpoint folder."""
-    parser.add_argument("--encoder", default=default, help=help)
+    parser.add_argument("--encoder", default=default, help=text)
 
 
-def add_bus_flags(parser: argparse.ArgumentParser, baud_help: str | None = None) -> None:
+def add_bus_flags(parser: argparse.ArgumentParser) -> None:
     """``--baud`` and ``--latency-ms`` of the commands that open a Dynamixel bus."""
     from jenkins_env.hw.bus import DEFAULT_LATENCY_MS
     from jenkins_env.hw.control_table import DEFAULT_BAUDRATE
 
-    parser.add_argument("--baud", type=int, default=DEFAULT_BAUDRATE, help=baud_help)
+    parser.add_argument("--baud", type=int, default=DEFAULT_BAUDRATE)
     parser.add_argument(
         "--latency-ms",
         type=float,
