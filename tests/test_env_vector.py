@@ -118,6 +118,11 @@ def test_a_workers_bad_action_names_its_env():
     vec.reset(seed=0)
     with pytest.raises(ValueError, match="env 2: action must be finite"):
         vec.step(np.array([[0.0, 0.0], [0.0, 0.0], [np.nan, 0.0]]))
+    with pytest.raises(ValueError, match="env 0: action must be finite"):
+        vec.step(np.array([[np.nan, 0.0], [0.0, 0.0], [0.0, 0.0]]))
+    assert vec.step(np.zeros((3, 2)))[0].shape == (3, 192)  # the workers' pipes stay in step
+    with pytest.raises(ValueError, match="must pickle"):
+        vec.reset(seed=0, options={"path": lambda t: np.zeros((len(t), 2))})
     vec.close()
 
 

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import pickle
 import signal
 import sys
 
@@ -95,10 +96,9 @@ class JenkinsVectorEnv(VectorEnv):
             seed = self.config.seed
         self._seed_pending = False
         seeds = _seeds(seed, self.num_envs)
-        for remote in self._remotes:
-            remote.send("reset", (seeds[remote.block], options))
-        results = [self._local.reset(seeds[self._blocks[0]], options)]
-        results += [remote.receive() for remote in self._remotes]
+        if self._remotes:
+            _check_picklable(options)
+        results = self._on_blocks("reset", [(seeds[block], options) for block in self._blocks])
         self._started = True
         return _concatenate([r[0] for r in results]), _merge_infos([r[1] for r in results])
 
@@ -111,10 +111,7 @@ class JenkinsVectorEnv(VectorEnv):
                 f"actions must have shape (num_envs, 2) = ({self.num_envs}, 2) hand m/s, "
                 f"got {actions.shape}"
             )
-        for remote in self._remotes:
-            remote.send("step", actions[remote.block])
-        results = [self._local.step(actions[self._blocks[0]])]
-        results += [remote.receive() for remote in self._remotes]
+        results = self._on_blocks("step", [(actions[block],) for block in self._blocks])
         if len(results) == 1:
             return results[0]
         observations, rewards, terminated, truncated, infos = zip(*results, strict=True)
@@ -129,12 +126,30 @@ class JenkinsVectorEnv(VectorEnv):
     def render(self):
         if self.render_mode != "rgb_array":
             return None
+        blocks = self._on_blocks("render", [()] * len(self._blocks))
+        return tuple(frame for frames in blocks for frame in frames)
+
+    def _on_blocks(self, command: str, arguments: list[tuple]) -> list:
+        """``_Block.<command>(*arguments[i])`` on every block ``i`` at once, results in order.
+
+        Every worker's answer is collected even when another block failed, so the pipes stay
+        in step; then the first failure is raised.
+        """
+        for remote, argument in zip(self._remotes, arguments[1:], strict=True):
+            remote.send(command, argument)
+        results, failure = [], None
+        try:
+            results.append(getattr(self._local, command)(*arguments[0]))
+        except Exception as exc:  # noqa: BLE001 - raised once the workers have answered
+            failure = exc
         for remote in self._remotes:
-            remote.send("render", None)
-        frames = self._local.render()
-        for remote in self._remotes:
-            frames += remote.receive()
-        return frames
+            try:
+                results.append(remote.receive())
+            except Exception as exc:  # noqa: BLE001 - the first failure is raised
+                failure = failure or exc
+        if failure is not None:
+            raise failure
+        return results
 
     def close_extras(self, **kwargs):
         try:
@@ -260,7 +275,6 @@ def _serve(conn, config: EnvConfig, encoder, block: slice) -> None:
         conn.send(("error", exc))
         return
     conn.send(("ok", None))
-    actions = {"reset": lambda arg: local.reset(*arg), "step": local.step}
     while True:
         try:
             command, argument = conn.recv()
@@ -271,10 +285,19 @@ def _serve(conn, config: EnvConfig, encoder, block: slice) -> None:
             conn.send(("ok", None))
             return
         try:
-            result = local.render() if command == "render" else actions[command](argument)
-            conn.send(("ok", result))
+            conn.send(("ok", getattr(local, command)(*argument)))
         except Exception as exc:  # noqa: BLE001 - reported to the main process
             conn.send(("error", exc))
+
+
+def _check_picklable(options) -> None:
+    try:
+        pickle.dumps(options)
+    except Exception as exc:  # noqa: BLE001 - pickle raises several kinds
+        raise ValueError(
+            f"with workers > 1 the reset options go to worker processes, so they must pickle "
+            f"(a path given as a module-level function or object, not a lambda): {exc}"
+        ) from None
 
 
 def _worker_count(workers: int | str) -> int:
