@@ -241,7 +241,7 @@ class Intention:
         """
         ref_velocity, ref_acceleration = self._reference_derivatives(t_s)
         error = predicted - reference[0]
-        at_rest = not np.any(reference[1] - reference[0])
+        at_rest = not (reference[1] - reference[0]).any()
         if at_rest and math.sqrt(error @ error) <= self.config.deadzone_m:  # np.linalg.norm
             error = np.zeros(2)
         remaining = getattr(self.reference, "remaining_s", lambda t: 0.0)(t_s)
