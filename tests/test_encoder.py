@@ -172,26 +172,27 @@ def test_ring_stepper_equals_the_reference_step_across_wraps_and_resets(scale):
 
 
 @pytest.mark.parametrize("head_scale", [1.0, 40.0])
-def test_transformer_probs_and_counts_follow_the_reference_logits(head_scale):
+@pytest.mark.parametrize(("temperature", "streams"), [(0.7, 2), (1.0, 1)])
+def test_transformer_probs_and_counts_follow_the_reference_logits(head_scale, temperature, streams):
     """Class probabilities are ``softmax(logits / temperature)`` of the reference step (with
     and without the shift by the largest logit), counts their inverse CDF at one uniform
     per unit."""
     model = tiny_model(context=8)
     with torch.no_grad():
         model.head.weight *= head_scale
-    encoder = TransformerEncoder(model, tiny_card(model), temperature=0.7)
-    encoder.reset(2)
+    encoder = TransformerEncoder(model, tiny_card(model), temperature=temperature)
+    encoder.reset(streams)
     rng = np.random.default_rng(4)
-    ahead = rng.normal(0, 0.2, (20, 2, 40, 2)).astype(np.float32)
-    draws, replay = [np.random.default_rng(7), np.random.default_rng(8)], [7, 8]
-    replay = [np.random.default_rng(seed) for seed in replay]
-    cache = empty_cache(model.cfg, 2)
-    prev = torch.zeros(2, N_UNITS)
+    ahead = rng.normal(0, 0.2, (20, streams, 40, 2)).astype(np.float32)
+    draws = [np.random.default_rng(7 + i) for i in range(streams)]
+    replay = [np.random.default_rng(7 + i) for i in range(streams)]
+    cache = empty_cache(model.cfg, streams)
+    prev = torch.zeros(streams, N_UNITS)
     with torch.no_grad():
         for t in range(20):
             counts = encoder.step(ahead[t], draws)
             logits, *cache = model.step(prev, torch.as_tensor(ahead[t]), *cache)
-            scaled = logits.double() / 0.7
+            scaled = logits.double() / temperature
             probs = torch.softmax(scaled, -1).numpy()
             # dp <= p (1 - p) d(logit) and the logits agree to 4e-6 of the largest
             tolerance = 1e-6 * scaled.abs().max().item() + 1e-7

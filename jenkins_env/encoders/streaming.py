@@ -63,15 +63,21 @@ class TransformerEncoder(Encoder):
     def _class_probs(self, prev_counts: np.ndarray, lookahead: np.ndarray) -> np.ndarray:
         """Softmax of ``logits / temperature``, float32 in class-major memory (B, U, 9) view."""
         logits = self._stepper.step(prev_counts, lookahead).transpose(0, 2, 1)  # (B, 9, U)
-        scaled = logits * np.float32(1.0 / self.temperature)
-        if self._shift_logits:  # only where exp could overflow (see EXP_SAFE_SCORE)
-            scaled -= np.maximum.reduce(scaled, axis=1, keepdims=True)
-        np.exp(scaled, out=scaled)
+        if self.temperature == 1.0 and not self._shift_logits:  # x * 1 is x: one pass fewer
+            scaled = np.exp(logits)
+        else:
+            scaled = logits * np.float32(1.0 / self.temperature)
+            if self._shift_logits:  # only where exp could overflow (see EXP_SAFE_SCORE)
+                scaled -= np.maximum.reduce(scaled, axis=1, keepdims=True)
+            np.exp(scaled, out=scaled)
         scaled /= np.add.reduce(scaled, axis=1, keepdims=True)
         return scaled.transpose(0, 2, 1)
 
     def _sample(self, probs: np.ndarray, rngs) -> np.ndarray:
         """Inverse-CDF counts, one uniform per unit per stream, on the class-major ``probs``."""
         cdf = np.matmul(self._cdf_rows, probs.transpose(0, 2, 1))  # (B, 8, U), per stream
-        uniforms = np.stack([rng.random(self.n_units) for rng in rngs])
+        if len(rngs) == 1:
+            uniforms = rngs[0].random(self.n_units)[None]
+        else:
+            uniforms = np.stack([rng.random(self.n_units) for rng in rngs])
         return np.add.reduce(uniforms[:, None, :] >= cdf, axis=1, dtype=np.int64)
