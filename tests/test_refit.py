@@ -213,3 +213,39 @@ def test_a_refit_that_keeps_speed_moves_as_fast_as_the_decoder_that_ran():
     kept, ratio = fit_keeping_speed(running, training, ran)
     assert 0.1 < ratio < 0.99 and speed(plain) == pytest.approx(ratio)
     assert speed(kept) == pytest.approx(1.0, abs=1e-6)
+
+
+def test_keeping_speed_counts_only_the_bins_whose_label_moves():
+    """Zero labels on the goal are followed, not taken for shrinkage to undo."""
+    from jenkins_env.decoders import Episode, RidgeConfig, stack_episodes
+    from jenkins_env.evaluation.metrics import velocity_gain
+    from jenkins_env.evaluation.refit import fit_keeping_speed
+
+    rng = np.random.default_rng(0)
+    tuning = rng.normal(0, 1.5, (2, 24))
+    episodes = []
+    for _ in range(10):
+        velocity = np.cumsum(rng.normal(0, 0.02, (120, 2)), axis=0)
+        counts = rng.poisson(np.exp(0.5 + velocity @ tuning).clip(0, 6))
+        episodes.append(Episode(counts, velocity))
+    running = RidgeConfig().fit(episodes)
+    ran = [Episode(e.counts, running.predict(e.counts)) for e in episodes[:6]]
+    loop = stack_episodes(ran)
+    # on the goal the user holds still: the slowest 40% of bins get zero ReFIT labels
+    still = np.quantile(np.linalg.norm(stack_episodes(episodes[:6]).velocity, axis=1), 0.4)
+    labelled = [
+        Episode(e.counts, r.velocity * (np.linalg.norm(e.velocity, axis=1, keepdims=True) >= still))
+        for e, r in zip(episodes[:6], ran, strict=True)
+    ]
+    moving = np.linalg.norm(stack_episodes(labelled).velocity, axis=1) > 0
+    training = labelled + episodes[6:]
+
+    def speed(decoder, bins):
+        return velocity_gain(loop.velocity[bins], decoder.predict(loop.counts, loop.starts)[bins])
+
+    all_bins, ratio_all = fit_keeping_speed(running, training, ran)
+    kept, ratio = fit_keeping_speed(running, training, ran, labelled)
+    assert ratio_all < ratio < 0.99
+    assert speed(running.fit(training), moving) == pytest.approx(ratio)
+    assert speed(kept, moving) == pytest.approx(1.0, abs=1e-6)
+    assert speed(all_bins, moving) > 1.01  # counting the held bins sped the reach up

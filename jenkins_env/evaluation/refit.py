@@ -227,24 +227,36 @@ def collect(decoder, suite, labels: str, num_envs: int):
     return episodes, decoded, summary
 
 
-def fit_keeping_speed(base, training, ran):
+def fit_keeping_speed(base, training, ran, labelled=None):
     """``base`` refit on ``training`` episodes at the speed of the decoder that ran.
 
     ReFIT labels keep each bin's decoded speed, but a least-squares fit on them shrinks its
     outputs toward zero (by about its R² on them), so without this every round is slower than
     the last (ridge, 3 rounds: ITR -10%). ``ran``: episodes of this round's counts labelled
-    with what the running decoder decoded. This fits once, measures the slope ``r`` of the
-    new outputs on the running decoder's over those bins
-    (:func:`jenkins_env.evaluation.metrics.velocity_gain`), and fits again on every label divided by
-    ``r``: for the shipped decoders, whose fits scale with their labels, that is the first
-    fit with its output scaled by ``1 / r``. Returns the decoder and ``r``.
+    with what the running decoder decoded; ``labelled``: the same episodes with their ReFIT
+    labels. This fits once, measures the slope ``r`` of the new outputs on the running
+    decoder's (:func:`jenkins_env.evaluation.metrics.velocity_gain`) over the bins whose
+    label moves (off the goal, where ReFIT keeps the speed; every bin when ``labelled`` is
+    None or none moves), and fits again on every label divided by ``r``: for the shipped
+    decoders, whose fits scale with their labels, that is the first fit with its output
+    scaled by ``1 / r``. On the goal the labels are zero by design (the centre before the go
+    cue, the hold: about 40% of a reach's bins), so a refit that slows there follows its
+    labels; counted as shrinkage, it sped every reach up (shipped MLP, 3 rounds on reach-v2:
+    9% faster than it ran, past its best gain, ITR -14%; counted off the goal, 2% and -8%).
+    Returns the decoder and ``r``.
     """
     from jenkins_env.decoders import Episode, fit_decoder, stack_episodes
     from jenkins_env.evaluation.metrics import velocity_gain
 
     first = fit_decoder(base, training)
     ran = stack_episodes(ran)
-    ratio = velocity_gain(ran.velocity, first.predict(ran.counts, ran.starts))
+    moving = np.ones(len(ran.velocity), dtype=bool)
+    if labelled is not None:
+        moving = np.linalg.norm(stack_episodes(labelled).velocity, axis=1) > 0
+        if not moving.any():
+            moving[:] = True
+    predicted = first.predict(ran.counts, ran.starts)
+    ratio = velocity_gain(ran.velocity[moving], predicted[moving])
     if not ratio > MIN_SPEED_RATIO:
         raise JenkinsError(
             f"the refit decoder moves at {ratio:.3g} times the speed of the decoder that ran; "
@@ -322,7 +334,9 @@ def refit(
             bar.set_postfix_str(f"round {r}: fitting")
             started = time.perf_counter()
             if settings.keeps_speed:
-                current, speed_ratio = fit_keeping_speed(base, closed_loop + original, ran)
+                current, speed_ratio = fit_keeping_speed(
+                    base, closed_loop + original, ran, new_episodes
+                )
             else:
                 current, speed_ratio = fit_decoder(base, closed_loop + original), None
             fit_s = round(time.perf_counter() - started, 2)
