@@ -167,6 +167,31 @@ def test_a_fitted_decoder_refits_with_its_own_settings(toy, toy_decoders, name):
         decoder.fit([Episode(np.zeros((5, decoder.n_units + 1)), np.zeros((5, 2)))])
 
 
+def test_a_fitted_mlp_refits_by_fine_tuning_its_own_weights(toy, toy_decoders):
+    from jenkins_env.decoders.mlp import REFIT_EPOCHS, REFIT_LR_FACTOR
+
+    episodes = toy_episodes(toy)
+    mlp = toy_decoders["mlp"]
+    refit = mlp.fit(episodes[:15])
+    again = mlp.fit(episodes[:15])
+    assert all(torch.equal(refit.weights()[k], again.weights()[k]) for k in refit.weights())
+    assert refit.card["normalisation"] == mlp.card["normalisation"]
+    assert refit.card["training"]["fine_tuned"] == {
+        "epochs": REFIT_EPOCHS,
+        "lr": mlp.config().lr * REFIT_LR_FACTOR,
+        "times": 1,
+    }
+    assert refit.config() == mlp.config()  # the recipe stays; a second refit fine-tunes alike
+    assert refit.fit(episodes[:15]).card["training"]["fine_tuned"]["times"] == 2
+    fresh = mlp.config().fit(episodes[:15])
+    counts = toy[0][:400]
+    start = mlp.predict(counts)
+    # starting from its own weights at a tenth of the rate, it stays nearer to itself
+    assert (
+        np.abs(refit.predict(counts) - start).mean() < np.abs(fresh.predict(counts) - start).mean()
+    )
+
+
 def test_what_cannot_be_fit_gets_one_clear_error(toy):
     class StepOnly:
         kind = "my-decoder"

@@ -15,7 +15,7 @@ file); the decoder always runs the stored weights.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass, fields, replace
 
 import numpy as np
 import torch
@@ -35,6 +35,13 @@ from jenkins_env.errors import CheckpointError
 from jenkins_env.evaluation.metrics import r2_score
 
 STORED_DTYPE = torch.float16
+
+REFIT_EPOCHS = 2
+REFIT_LR_FACTOR = 0.1
+"""A fitted MLP refits by fine-tuning its own weights for ``REFIT_EPOCHS`` epochs at
+``REFIT_LR_FACTOR`` times its learning rate, with its own normalisation: retraining from a new
+initialisation gives a different network each time (3 seeds on the same data: ITR 1.34-1.42
+on reach-v2), which would drown what the new labels change."""
 
 
 @dataclass(frozen=True)
@@ -157,6 +164,17 @@ class MLPDecoder(WindowedLinearDecoder):
         settings.update(hidden=tuple(self.card["hidden"]), window_bins=self.window_bins)
         return MLPConfig(**settings)
 
+    def fit(self, episodes, validation=None, progress: bool = False) -> MLPDecoder:
+        """This MLP fine-tuned on ``episodes`` (see ``REFIT_EPOCHS``); this one is unchanged."""
+        stacked = stack_episodes(episodes)
+        if stacked.n_units != self.n_units:
+            raise ValueError(
+                f"the episodes have {stacked.n_units} units but this mlp decoder reads "
+                f"{self.n_units}; refit on episodes of the same units"
+            )
+        val = None if validation is None else stack_episodes(validation, "validation").arrays()
+        return fit_mlp(*stacked.arrays(), self.config(), val, progress, start=self)
+
     def _head(self, first: np.ndarray) -> np.ndarray:
         hidden = np.maximum(first, 0) @ self._w2 + self._b2
         return (np.maximum(hidden, 0) @ self._w3 + self._b3).astype(float)
@@ -222,15 +240,24 @@ def fit_mlp(
     config: MLPConfig = MLPConfig(),
     validation: tuple | None = None,
     progress: bool = False,
+    start: MLPDecoder | None = None,
 ) -> MLPDecoder:
     """Train the MLP on ``counts (T, U)`` -> ``velocity (T, 2)`` m/s, episodes at ``trial_starts``.
 
     ``validation`` is ``(counts, velocity, trial_starts)`` scored after every epoch (the card
-    keeps the history). Deterministic for a given ``config.seed`` on the CPU.
+    keeps the history). ``start``: a fitted MLP of the same shape to fine-tune (its weights
+    and normalisation, ``REFIT_EPOCHS`` epochs at ``REFIT_LR_FACTOR * config.lr``) instead of
+    training a fresh initialisation; the card keeps ``config`` as the recipe. Deterministic for a given
+    ``config.seed`` on the CPU.
     """
     velocity = np.asarray(velocity, dtype=float)
     n_units = counts.shape[1]
-    norm = _normalisation(np.asarray(counts, dtype=float), velocity)
+    recipe = config
+    if start is None:
+        norm = _normalisation(np.asarray(counts, dtype=float), velocity)
+    else:
+        norm = start.card["normalisation"]
+        config = replace(config, epochs=REFIT_EPOCHS, lr=config.lr * REFIT_LR_FACTOR)
     device = torch.device(config.device)
     if device.type == "cuda" and not torch.cuda.is_available():
         raise ValueError("--device cuda was asked for but torch sees no CUDA device; use cpu")
@@ -239,7 +266,10 @@ def fit_mlp(
     window = config.window_bins
     train = _Windows(counts, velocity, trial_starts, norm, device, window)
     val = _Windows(*validation, norm, device, window) if validation is not None else None
-    net = build_network(n_units * window, config.hidden, config.dropout).to(device)
+    net = build_network(n_units * window, config.hidden, config.dropout)
+    if start is not None:
+        net.load_state_dict({name: t.float() for name, t in start.weights().items()})
+    net = net.to(device)
     optimiser = torch.optim.Adam(net.parameters(), lr=config.lr, weight_decay=config.weight_decay)
     n_steps = config.epochs * -(-len(train) // config.batch_size)
     schedule = torch.optim.lr_scheduler.LambdaLR(
@@ -269,7 +299,7 @@ def fit_mlp(
         "hidden": list(config.hidden),
         "normalisation": norm,
         "training": {
-            **asdict(config),
+            **asdict(recipe),
             "hidden": list(config.hidden),
             "loss": "mse",
             "optimiser": "adam",
@@ -279,6 +309,12 @@ def fit_mlp(
         "weights_dtype": str(STORED_DTYPE).removeprefix("torch."),
         "val_r2_per_epoch": history,
     }
+    if start is not None:
+        card["training"]["fine_tuned"] = {
+            "epochs": config.epochs,
+            "lr": config.lr,
+            "times": start.card.get("training", {}).get("fine_tuned", {}).get("times", 0) + 1,
+        }
     return MLPDecoder(card, {name: t.cpu() for name, t in net.state_dict().items()})
 
 
