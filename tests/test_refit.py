@@ -187,10 +187,9 @@ def test_gain_choice_prefers_itr_then_success_then_the_gain_nearest_one():
             parse_gains(bad)
 
 
-def test_a_refit_that_keeps_speed_moves_as_fast_as_the_decoder_that_ran():
+def ridge_that_ran():
+    """Toy episodes, a ridge fit on them, what it decoded on the first six, and those stacked."""
     from jenkins_env.decoders import Episode, RidgeConfig, stack_episodes
-    from jenkins_env.evaluation.metrics import velocity_gain
-    from jenkins_env.evaluation.refit import fit_keeping_speed
 
     rng = np.random.default_rng(0)
     tuning = rng.normal(0, 1.5, (2, 24))
@@ -201,7 +200,15 @@ def test_a_refit_that_keeps_speed_moves_as_fast_as_the_decoder_that_ran():
         episodes.append(Episode(counts, velocity))
     running = RidgeConfig().fit(episodes)
     ran = [Episode(e.counts, running.predict(e.counts)) for e in episodes[:6]]
-    loop = stack_episodes(ran)
+    return rng, episodes, running, ran, stack_episodes(ran)
+
+
+def test_a_refit_that_keeps_speed_moves_as_fast_as_the_decoder_that_ran():
+    from jenkins_env.decoders import Episode
+    from jenkins_env.evaluation.metrics import velocity_gain
+    from jenkins_env.evaluation.refit import fit_keeping_speed
+
+    rng, episodes, running, ran, loop = ridge_that_ran()
 
     def speed(decoder):
         return velocity_gain(loop.velocity, decoder.predict(loop.counts, loop.starts))
@@ -217,20 +224,11 @@ def test_a_refit_that_keeps_speed_moves_as_fast_as_the_decoder_that_ran():
 
 def test_keeping_speed_counts_only_the_bins_whose_label_moves():
     """Zero labels on the goal are followed, not taken for shrinkage to undo."""
-    from jenkins_env.decoders import Episode, RidgeConfig, stack_episodes
+    from jenkins_env.decoders import Episode, stack_episodes
     from jenkins_env.evaluation.metrics import velocity_gain
     from jenkins_env.evaluation.refit import fit_keeping_speed
 
-    rng = np.random.default_rng(0)
-    tuning = rng.normal(0, 1.5, (2, 24))
-    episodes = []
-    for _ in range(10):
-        velocity = np.cumsum(rng.normal(0, 0.02, (120, 2)), axis=0)
-        counts = rng.poisson(np.exp(0.5 + velocity @ tuning).clip(0, 6))
-        episodes.append(Episode(counts, velocity))
-    running = RidgeConfig().fit(episodes)
-    ran = [Episode(e.counts, running.predict(e.counts)) for e in episodes[:6]]
-    loop = stack_episodes(ran)
+    rng, episodes, running, ran, loop = ridge_that_ran()
     # on the goal the user holds still: the slowest 40% of bins get zero ReFIT labels
     still = np.quantile(np.linalg.norm(stack_episodes(episodes[:6]).velocity, axis=1), 0.4)
     labelled = [

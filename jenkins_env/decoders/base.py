@@ -210,6 +210,10 @@ class CardDecoder(ABC):
                 f"the episodes have {stacked.n_units} units but this {self.kind} decoder "
                 f"reads {self.n_units}; refit on episodes of the same units"
             )
+        return self._refit(stacked, validation, progress)
+
+    def _refit(self, stacked: StackedEpisodes, validation, progress: bool) -> CardDecoder:
+        """Fit checked ``stacked`` episodes: by default this decoder's settings from scratch."""
         return self.config().fit(stacked, validation=validation, progress=progress)
 
     def _one_bin(self, counts) -> np.ndarray:

@@ -164,14 +164,8 @@ class MLPDecoder(WindowedLinearDecoder):
         settings.update(hidden=tuple(self.card["hidden"]), window_bins=self.window_bins)
         return MLPConfig(**settings)
 
-    def fit(self, episodes, validation=None, progress: bool = False) -> MLPDecoder:
-        """This MLP fine-tuned on ``episodes`` (see ``REFIT_EPOCHS``); this one is unchanged."""
-        stacked = stack_episodes(episodes)
-        if stacked.n_units != self.n_units:
-            raise ValueError(
-                f"the episodes have {stacked.n_units} units but this mlp decoder reads "
-                f"{self.n_units}; refit on episodes of the same units"
-            )
+    def _refit(self, stacked, validation, progress: bool) -> MLPDecoder:
+        """This MLP fine-tuned on ``stacked`` (see ``REFIT_EPOCHS``); this one is unchanged."""
         val = None if validation is None else stack_episodes(validation, "validation").arrays()
         return fit_mlp(*stacked.arrays(), self.config(), val, progress, start=self)
 
