@@ -175,8 +175,11 @@ class JenkinsReachEnv(gym.Env):
       leader arm is the user's hand and the encoder's input is its planned velocity (no
       longer the command that inverts the leaky filter); the feedback user sees the follower
       200 ms late and predicts (``visual_delay_s``, ``correction_s`` replace
-      ``feedback_tau_s``). Scores of 0.1.0 are not comparable: the ``*-v0`` suites are
-      retired for ``*-v1``. ``decay=0.95, smoothing_s=0`` gives the paper's filter.
+      ``feedback_tau_s``); the shipped transformer encoder is retrained on generator v3
+      (weights sha256 51810bf5...), so the same seed gives other spikes. Scores of 0.1.0
+      are not comparable: the ``*-v0`` suites (and the interim ``*-v1``, scored with the
+      first v3 encoder) are retired for ``*-v2``. ``decay=0.95, smoothing_s=0`` gives the
+      paper's filter.
     * v0 (0.1.0): initial release.
     """
 
