@@ -332,13 +332,12 @@ def refit(
             closed_loop += new_episodes
             bar.update()
             bar.set_postfix_str(f"round {r}: fitting")
+            training = closed_loop + original
             started = time.perf_counter()
             if settings.keeps_speed:
-                current, speed_ratio = fit_keeping_speed(
-                    base, closed_loop + original, ran, new_episodes
-                )
+                current, speed_ratio = fit_keeping_speed(base, training, ran, new_episodes)
             else:
-                current, speed_ratio = fit_decoder(base, closed_loop + original), None
+                current, speed_ratio = fit_decoder(base, training), None
             fit_s = round(time.perf_counter() - started, 2)
             bar.update()
             bar.set_postfix_str(f"round {r}: scoring")
@@ -348,7 +347,7 @@ def refit(
                     r,
                     **score,
                     collected=collected,
-                    training_bins=int(sum(e.n_bins for e in closed_loop + original)),
+                    training_bins=int(sum(e.n_bins for e in training)),
                     speed_ratio=speed_ratio,
                     fit_s=fit_s,
                 )
