@@ -188,15 +188,15 @@ class MotorBus(ServoPort):
     def _sync_read_motors(self, servos: Iterable[str | int] | None) -> list[Motor]:
         return [self.motor(s) for s in servos] if servos is not None else list(self.motors)
 
-    def _sync_read_retries(self, reg: Register, motors: list[Motor], first) -> dict[str, int]:
-        """The replies of the Sync Read ``first`` sent (it raises what sending raised), then
-        up to ``retries`` more whole tries; the lock is held."""
+    def _sync_read_retries(self, reg: Register, motors: list[Motor], sent) -> dict[str, int]:
+        """The replies of the Sync Read already ``sent`` (:meth:`_sync_read_send`), then up
+        to ``retries`` more whole tries; the lock is held."""
         last: BusError | None = None
         for attempt in range(self.retries + 1):
+            if attempt:
+                sent = self._sync_read_send(reg, motors)
             try:
-                if attempt == 0:
-                    return self._sync_read_replies(reg, motors, first())
-                return self._sync_read_replies(reg, motors, self._sync_read_send(reg, motors))
+                return self._sync_read_replies(reg, motors, sent)
             except (ServoNoReply, ServoCorruptReply) as exc:
                 last = exc
         assert last is not None
@@ -343,7 +343,7 @@ def sync_read_together(
         results: list[dict[str, int] | BusError] = []
         for bus, reg, motors, sent in started:
             try:
-                results.append(bus._sync_read_retries(reg, motors, lambda sent=sent: sent))
+                results.append(bus._sync_read_retries(reg, motors, sent))
             except BusError as exc:  # the other buses' replies are still read
                 results.append(exc)
         return results
