@@ -45,11 +45,11 @@ LABELS = ("refit", "true")
 MIN_SPEED_RATIO = 0.1
 """Below this speed of a plain refit relative to the decoder that ran, keeping it is refused."""
 
-_NEEDED = ("reset", "step", "fit")
+_NEEDED = ("reset", "step", "fit", "predict")  # predict: the refit's speed is measured
 _WHAT_REFITS = (
     "refit takes mlp, ridge, kalman, a decoder checkpoint folder, or an object with reset(), "
-    "step(counts) and fit(episodes, validation=None, progress=False) (the fit protocol of "
-    "jenkins_env.decoders.base)"
+    "step(counts), fit(episodes, validation=None, progress=False) (the fit protocol of "
+    "jenkins_env.decoders.base) and predict(counts, trial_starts)"
 )
 
 
