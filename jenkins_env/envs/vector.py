@@ -55,9 +55,7 @@ class JenkinsVectorEnv(VectorEnv):
                 f"(got {num_envs}); use backend='sim' for parallel copies"
             )
         self.num_envs = num_envs
-        self.workers = min(_worker_count(workers), num_envs)
-        if self.config.backend == "hardware":
-            self.workers = 1
+        self.workers = min(_worker_count(workers), num_envs)  # hardware: num_envs is 1
         self.render_mode = self.config.render_mode
         from jenkins_env.encoders import load_encoder
 
