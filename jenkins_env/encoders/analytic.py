@@ -17,7 +17,6 @@ import torch
 from jenkins_env.checkpoint import Checkpoint
 from jenkins_env.constants import BIN_S, COUNT_CLASSES, LOOKAHEAD_BINS
 from jenkins_env.encoders.base import Encoder
-from jenkins_env.encoders.sampling import check_rngs
 
 KIND = "encoder/analytic"
 N_BASIS = 5
@@ -146,9 +145,9 @@ def sample_class_major(probs: np.ndarray, rngs) -> np.ndarray:
 
     The same draws and the same comparisons (the running sum over the classes is the
     same sequence of additions), so the same counts, without a per-unit inner loop.
+    ``rngs`` is not checked again: :meth:`Encoder.step` checks it before sampling.
     """
     classes = probs.transpose(2, 0, 1)  # (classes, streams, units)
-    check_rngs(rngs, classes.shape[1])
     cdf = np.add.accumulate(classes[:-1], axis=0)
     uniforms = np.stack([rng.random(classes.shape[2]) for rng in rngs])
     return np.add.reduce(uniforms >= cdf, axis=0, dtype=np.int64)
