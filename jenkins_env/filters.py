@@ -91,11 +91,16 @@ def advance(config: CursorFilterConfig, position, smoothed, velocity):
     The one implementation of the update, shared by :class:`CursorFilter` and by the simulated
     user's forward model of it (:func:`advance_positions` repeats its position update).
     """
-    alpha = config.alpha
-    smoothed = alpha * smoothed + (1.0 - alpha) * config.gain * np.asarray(velocity, dtype=float)
+    smoothed = smooth(config, smoothed, velocity)
     limit = config.limit_m
     position = np.minimum(np.maximum(config.decay * position + smoothed * config.dt, -limit), limit)
     return position, smoothed
+
+
+def smooth(config: CursorFilterConfig, smoothed, velocity) -> np.ndarray:
+    """:func:`advance`'s velocity update alone: the next smoothed velocity (m/s)."""
+    alpha = config.alpha
+    return alpha * smoothed + (1.0 - alpha) * config.gain * np.asarray(velocity, dtype=float)
 
 
 def advance_positions(config: CursorFilterConfig, position, smoothed_velocities) -> np.ndarray:

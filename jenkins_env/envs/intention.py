@@ -35,7 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from jenkins_env.constants import BIN_S, LOOKAHEAD_BINS
-from jenkins_env.filters import CursorFilterConfig, advance, advance_positions
+from jenkins_env.filters import CursorFilterConfig, advance_positions, smooth
 
 Path2D = Callable[[np.ndarray], np.ndarray]
 """A path: times (n,) in seconds -> positions (n, 2) in metres. It may also have
@@ -275,8 +275,7 @@ class Intention:
         if self.delay_bins == 0:
             return
         self._commands.append(command.copy())
-        _, smoothed = advance(self.cursor_filter, np.zeros(2), self._smoothed[-1], command)
-        self._smoothed.append(smoothed)
+        self._smoothed.append(smooth(self.cursor_filter, self._smoothed[-1], command))
 
 
 class LiveUser:
