@@ -317,6 +317,12 @@ class ArmOnBus:
         self._before_close()
         self.bus.close()
 
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc_info) -> None:
+        self.close()
+
 
 def sync_read_together(
     reads: Sequence[tuple[MotorBus, str, Iterable[str | int] | None]],

@@ -56,9 +56,3 @@ class LeaderArm(ArmOnBus):
         """How far the gripper trigger is pulled in ``joints``: 0 at its low end, 1 at its high."""
         low, high = self.calibration.lower_limits[-1], self.calibration.upper_limits[-1]
         return float(np.clip((joints[-1] - low) / (high - low), 0.0, 1.0))
-
-    def __enter__(self) -> LeaderArm:
-        return self
-
-    def __exit__(self, *exc_info) -> None:
-        self.close()
