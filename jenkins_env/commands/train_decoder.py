@@ -23,6 +23,7 @@ MLP_OPTIONS = (
     ("window_bins", int, "window in 20 ms bins"),
     ("dropout", float, "dropout after each hidden layer"),
     ("weight_decay", float, "Adam weight decay"),
+    ("members", int, "networks averaged (an ensemble from seeds seed, seed+1, ...)"),
 )
 """The MLP settings the command exposes: (``MLPConfig`` field, type, what it is)."""
 

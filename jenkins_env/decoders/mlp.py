@@ -1,7 +1,11 @@
 """The paper's MLP decoder: the last ``window_bins`` bins of counts of every unit -> hand velocity now.
 
 Network: flattened window (oldest bin first, ``window_bins * n_units`` inputs) -> 256 -> ReLU
--> 128 -> ReLU -> 2. Inputs are counts standardised per unit, outputs velocity standardised
+-> 128 -> ReLU -> 2. The shipped decoder averages ``members`` such networks trained from
+different initialisations (an ensemble: each network's errors on movement it never saw are
+partly its own, so the average generalises better); the members are stored folded into one
+network of the same form, ``members`` times wider, whose second layer is block-diagonal and
+whose output layer averages, so running, streaming and ONNX export see one MLP. Inputs are counts standardised per unit, outputs velocity standardised
 per axis; both statistics live in the card. The paper trains a 50-bin (1 s) window with MSE,
 Adam, lr 1e-4, batch 200, ~12 epochs (``PAPER_MLP``); :class:`MLPConfig`'s defaults are the
 recipe that generalises beyond the centre-out trial's stereotyped time course (a shorter
@@ -53,6 +57,8 @@ class MLPConfig:
     ``cosine_lr``: anneal the learning rate from ``lr`` to zero over the run (per batch).
     Against the paper's 1 s window, 300 ms cannot span a centre-out trial's time course
     (hold, delay, reach), so it reads the movement rather than where the trial is.
+    ``members``: networks of ``hidden`` trained with seeds ``seed``, ``seed + 1``, ... whose
+    outputs are averaged (see the module doc); ``hidden`` is one member's.
     """
 
     hidden: tuple[int, int] = (256, 128)
@@ -62,9 +68,10 @@ class MLPConfig:
     seed: int = 0
     device: str = "cpu"
     window_bins: int = 15
-    dropout: float = 0.3
-    weight_decay: float = 1e-4
+    dropout: float = 0.5
+    weight_decay: float = 1e-3
     cosine_lr: bool = True
+    members: int = 5
 
     def __post_init__(self):
         if len(self.hidden) != 2 or min(self.hidden) < 1:
@@ -73,6 +80,8 @@ class MLPConfig:
             raise ValueError("epochs and batch_size must be >= 1 and lr > 0")
         if self.device not in ("cpu", "cuda") and not self.device.startswith("cuda:"):
             raise ValueError(f"device must be 'cpu' or 'cuda[:N]', got {self.device!r}")
+        if self.members < 1:
+            raise ValueError(f"members must be >= 1, got {self.members}")
         if self.window_bins < 1:
             raise ValueError(f"window_bins must be >= 1, got {self.window_bins}")
         if not 0 <= self.dropout < 1 or self.weight_decay < 0:
@@ -95,8 +104,10 @@ PAPER_MLP = MLPConfig(
     dropout=0.0,
     weight_decay=0.0,
     cosine_lr=False,
+    members=1,
 )
-"""The paper's settings: 50-bin (1 s) window, Adam lr 1e-4 for 12 epochs, no regularisation."""
+"""The paper's settings: one network, 50-bin (1 s) window, Adam lr 1e-4 for 12 epochs, no
+regularisation."""
 
 
 def build_network(n_inputs: int, hidden: tuple[int, int], dropout: float = 0.0) -> nn.Sequential:
@@ -161,7 +172,9 @@ class MLPDecoder(WindowedLinearDecoder):
     def config(self) -> MLPConfig:
         training = self.card.get("training", {})
         settings = {f.name: training[f.name] for f in fields(MLPConfig) if f.name in training}
-        settings.update(hidden=tuple(self.card["hidden"]), window_bins=self.window_bins)
+        members = settings.get("members", 1)
+        one = [size // members for size in self.card["hidden"]]  # a member's layers
+        settings.update(hidden=tuple(one), members=members, window_bins=self.window_bins)
         return MLPConfig(**settings)
 
     def _refit(self, stacked, validation, progress: bool) -> MLPDecoder:
@@ -238,10 +251,12 @@ def fit_mlp(
 ) -> MLPDecoder:
     """Train the MLP on ``counts (T, U)`` -> ``velocity (T, 2)`` m/s, episodes at ``trial_starts``.
 
-    ``validation`` is ``(counts, velocity, trial_starts)`` scored after every epoch (the card
-    keeps the history). ``start``: a fitted MLP of the same shape to fine-tune (its weights
-    and normalisation, ``REFIT_EPOCHS`` epochs at ``REFIT_LR_FACTOR * config.lr``) instead of
-    training a fresh initialisation; the card keeps ``config`` as the recipe. Deterministic for a given
+    ``config.members`` networks are trained (seeds ``config.seed + i``) and folded into one
+    (see the module doc). ``validation`` is ``(counts, velocity, trial_starts)`` scored after
+    every epoch (the card keeps the members' mean per epoch). ``start``: a fitted MLP of the
+    same shape to fine-tune (its folded weights and normalisation, ``REFIT_EPOCHS`` epochs at
+    ``REFIT_LR_FACTOR * config.lr``, the members kept apart) instead of training fresh
+    initialisations; the card keeps ``config`` as the recipe. Deterministic for a given
     ``config.seed`` on the CPU.
     """
     velocity = np.asarray(velocity, dtype=float)
@@ -255,42 +270,42 @@ def fit_mlp(
     device = torch.device(config.device)
     if device.type == "cuda" and not torch.cuda.is_available():
         raise ValueError("--device cuda was asked for but torch sees no CUDA device; use cpu")
-    torch.manual_seed(config.seed)
-    generator = torch.Generator().manual_seed(config.seed)
     window = config.window_bins
     train = _Windows(counts, velocity, trial_starts, norm, device, window)
     val = _Windows(*validation, norm, device, window) if validation is not None else None
-    net = build_network(n_units * window, config.hidden, config.dropout)
-    if start is not None:
+    n_inputs = n_units * window
+    if start is None:
+        states, histories = [], []
+        for i in range(config.members):
+            torch.manual_seed(config.seed + i)
+            net = build_network(n_inputs, config.hidden, config.dropout)
+            label = "mlp" if config.members == 1 else f"mlp {i + 1}/{config.members}"
+            history = _train(
+                net, train, val, norm, replace(config, seed=config.seed + i), label, progress
+            )
+            states.append(net.state_dict())
+            histories.append(history)
+        state = _fold(states)
+        history = np.mean(histories, axis=0).tolist() if val is not None else []
+    else:
+        torch.manual_seed(config.seed)
+        net = build_network(n_inputs, tuple(start.card["hidden"]), config.dropout)
         net.load_state_dict({name: t.float() for name, t in start.weights().items()})
-    net = net.to(device)
-    optimiser = torch.optim.Adam(net.parameters(), lr=config.lr, weight_decay=config.weight_decay)
-    n_steps = config.epochs * -(-len(train) // config.batch_size)
-    schedule = torch.optim.lr_scheduler.LambdaLR(
-        optimiser,
-        lambda step: 0.5 * (1 + math.cos(math.pi * step / n_steps)) if config.cosine_lr else 1.0,
-    )
-    history = []
-    epochs = tqdm(range(config.epochs), desc="mlp", unit="epoch", disable=not progress)
-    for _ in epochs:
-        net.train()
-        order = torch.randperm(len(train), generator=generator).to(device)
-        for batch in order.split(config.batch_size):
-            loss = nn.functional.mse_loss(net(train.inputs(batch)), train.target[batch])
-            optimiser.zero_grad()
-            loss.backward()
-            optimiser.step()
-            schedule.step()
-        if val is not None:
-            history.append(_score(net, val, norm))
-            epochs.set_postfix(val_r2=f"{history[-1]:.3f}")
+        if config.members > 1:  # keep the members apart: no weights between their layers
+            mask = torch.block_diag(
+                *[torch.ones(config.hidden[1], config.hidden[0])] * config.members
+            )
+            net[2].weight.register_hook(lambda grad: grad * mask.to(grad.device))
+        history = _train(net, train, val, norm, config, "mlp fine-tune", progress)
+        state = net.state_dict()
+    hidden = [size * config.members for size in config.hidden]
     card = {
         "kind": "decoder/mlp",
         "n_units": n_units,
         "bin_s": BIN_S,
         "window_bins": window,
         "window_rule": WINDOW_RULE,
-        "hidden": list(config.hidden),
+        "hidden": hidden,
         "normalisation": norm,
         "training": {
             **asdict(recipe),
@@ -309,7 +324,49 @@ def fit_mlp(
             "lr": config.lr,
             "times": start.card.get("training", {}).get("fine_tuned", {}).get("times", 0) + 1,
         }
-    return MLPDecoder(card, {name: t.cpu() for name, t in net.state_dict().items()})
+    return MLPDecoder(card, {name: t.cpu() for name, t in state.items()})
+
+
+def _train(net, train: _Windows, val, norm: dict, config: MLPConfig, label: str, progress: bool):
+    """Train ``net`` in place (Adam, MSE, ``config``'s schedule); the validation R² per epoch."""
+    generator = torch.Generator().manual_seed(config.seed)
+    device = train.target.device
+    net = net.to(device)
+    trainable = [p for p in net.parameters() if p.requires_grad]
+    optimiser = torch.optim.Adam(trainable, lr=config.lr, weight_decay=config.weight_decay)
+    n_steps = config.epochs * -(-len(train) // config.batch_size)
+    schedule = torch.optim.lr_scheduler.LambdaLR(
+        optimiser,
+        lambda step: 0.5 * (1 + math.cos(math.pi * step / n_steps)) if config.cosine_lr else 1.0,
+    )
+    history = []
+    epochs = tqdm(range(config.epochs), desc=label, unit="epoch", disable=not progress)
+    for _ in epochs:
+        net.train()
+        order = torch.randperm(len(train), generator=generator).to(device)
+        for batch in order.split(config.batch_size):
+            loss = nn.functional.mse_loss(net(train.inputs(batch)), train.target[batch])
+            optimiser.zero_grad()
+            loss.backward()
+            optimiser.step()
+            schedule.step()
+        if val is not None:
+            history.append(_score(net, val, norm))
+            epochs.set_postfix(val_r2=f"{history[-1]:.3f}")
+    return history
+
+
+def _fold(states: list[dict]) -> dict[str, torch.Tensor]:
+    """Member networks' state dicts -> one network averaging them (see the module doc)."""
+    k = len(states)
+    return {
+        "0.weight": torch.cat([s["0.weight"] for s in states]),
+        "0.bias": torch.cat([s["0.bias"] for s in states]),
+        "2.weight": torch.block_diag(*[s["2.weight"] for s in states]),
+        "2.bias": torch.cat([s["2.bias"] for s in states]),
+        "4.weight": torch.cat([s["4.weight"] for s in states], dim=1) / k,
+        "4.bias": torch.stack([s["4.bias"] for s in states]).mean(dim=0),
+    }
 
 
 @torch.no_grad()
