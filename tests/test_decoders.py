@@ -2,6 +2,7 @@
 checkpoints refused."""
 
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -190,6 +191,29 @@ def test_a_fitted_mlp_refits_by_fine_tuning_its_own_weights(toy, toy_decoders):
     assert (
         np.abs(refit.predict(counts) - start).mean() < np.abs(fresh.predict(counts) - start).mean()
     )
+
+
+def test_an_mlp_ensemble_is_the_mean_of_its_members_and_refits_them_apart(toy):
+    counts, _, velocity, starts = toy
+    small = MLPConfig(epochs=1, hidden=(16, 8), members=3)
+    ensemble = fit_mlp(counts, velocity, starts, small)
+    members = [
+        fit_mlp(counts, velocity, starts, replace(small, members=1, seed=seed)) for seed in range(3)
+    ]
+    assert ensemble.card["hidden"] == [48, 24] and ensemble.config() == small
+    mean = np.mean([m.predict(counts, starts) for m in members], axis=0)
+    # float16 storage rounds the folded output layer (divided by 3) apart from each member's
+    np.testing.assert_allclose(ensemble.predict(counts, starts), mean, atol=2e-3)
+    np.testing.assert_allclose(
+        stream(ensemble, counts, starts), ensemble.predict(counts, starts), atol=1e-5
+    )
+    refit = ensemble.fit(toy_episodes(toy)[:10])
+    between = 1 - torch.block_diag(*[torch.ones(8, 16)] * 3)
+    assert torch.all(
+        refit.weights()["2.weight"].float() * between == 0
+    )  # no weights across members
+    assert not torch.equal(refit.weights()["2.weight"], ensemble.weights()["2.weight"])
+    assert refit.config() == small
 
 
 def test_what_cannot_be_fit_gets_one_clear_error(toy):

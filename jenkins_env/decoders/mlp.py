@@ -5,8 +5,8 @@ Network: flattened window (oldest bin first, ``window_bins * n_units`` inputs) -
 different initialisations (an ensemble: each network's errors on movement it never saw are
 partly its own, so the average generalises better); the members are stored folded into one
 network of the same form, ``members`` times wider, whose second layer is block-diagonal and
-whose output layer averages, so running, streaming and ONNX export see one MLP. Inputs are counts standardised per unit, outputs velocity standardised
-per axis; both statistics live in the card. The paper trains a 50-bin (1 s) window with MSE,
+whose output layer averages, so running, streaming and ONNX export see one MLP. Inputs are
+counts standardised per unit, outputs velocity standardised per axis; both statistics live in the card. The paper trains a 50-bin (1 s) window with MSE,
 Adam, lr 1e-4, batch 200, ~12 epochs (``PAPER_MLP``); :class:`MLPConfig`'s defaults are the
 recipe that generalises beyond the centre-out trial's stereotyped time course (a shorter
 window, a cosine-annealed learning rate; measured per movement kind in the shipped card).
@@ -332,8 +332,7 @@ def _train(net, train: _Windows, val, norm: dict, config: MLPConfig, label: str,
     generator = torch.Generator().manual_seed(config.seed)
     device = train.target.device
     net = net.to(device)
-    trainable = [p for p in net.parameters() if p.requires_grad]
-    optimiser = torch.optim.Adam(trainable, lr=config.lr, weight_decay=config.weight_decay)
+    optimiser = torch.optim.Adam(net.parameters(), lr=config.lr, weight_decay=config.weight_decay)
     n_steps = config.epochs * -(-len(train) // config.batch_size)
     schedule = torch.optim.lr_scheduler.LambdaLR(
         optimiser,
