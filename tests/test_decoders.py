@@ -320,6 +320,22 @@ def test_eval_command_reproduces_training_metrics(trained, tiny_nwb):
         card = json.loads((out / name / "card.json").read_text())
         for kind, row in card["metrics"]["test"]["per_kind"].items():
             assert row == pytest.approx(per_kind[kind], abs=1e-9)
+        per_speed = scored["per_speed"]
+        assert sum(row["n_trials"] for row in per_speed.values()) == scored["n_trials"]
+        assert sum(row["n_bins"] for row in per_speed.values()) == scored["n_bins"]
+
+
+def test_speed_bands_sort_trials_by_their_speed_while_moving():
+    from jenkins_env.decoders.evaluate import speed_selections
+
+    # three trials: at rest (never moving), 0.15 m/s for half of it, 0.5 m/s
+    speeds = [np.zeros(10), np.r_[np.zeros(10), np.full(10, 0.15)], np.full(5, 0.5)]
+    velocity = np.concatenate([np.column_stack([s, np.zeros_like(s)]) for s in speeds])
+    starts = np.array([0, 10, 30, 35])
+    bands = speed_selections(velocity, starts)
+    assert list(bands) == ["0-0.1 m/s", "0.1-0.2 m/s", "0.35+ m/s"]
+    rows, band_starts = bands["0.1-0.2 m/s"]
+    assert rows.tolist() == list(range(10, 30)) and band_starts.tolist() == [0, 20]
 
 
 @pytest.fixture(scope="module")
