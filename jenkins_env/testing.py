@@ -3,7 +3,7 @@
 A user's whole test::
 
     def test_my_decoder_keeps_its_scores(jenkins_baseline):
-        jenkins_baseline.check(MyDecoder(), suite="quick-v2")
+        jenkins_baseline.check(MyDecoder(), suite="quick-v3")
 
 The baseline is ``baselines/<test name>.json`` next to the test file (or ``baseline=PATH``).
 The first run writes it and fails asking you to commit it; later runs fail when success rate
@@ -47,7 +47,7 @@ class BaselineCheck:
     def check(
         self,
         decoder,
-        suite="quick-v2",
+        suite="quick-v3",
         *,
         baseline=None,
         metrics=DEFAULT_METRICS,

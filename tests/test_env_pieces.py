@@ -1,5 +1,7 @@
 """The env's pure pieces: config, tasks, intention, reward, policies (no physics, no encoder)."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -152,6 +154,20 @@ def test_feedback_absorbs_a_steady_offset_between_cursor_and_arm():
     assert (
         np.linalg.norm(position + np.asarray(sag) - [0.0, 0.08]) <= 0.5 * 0.02
     )  # within the dead zone
+
+
+def test_at_the_edge_of_its_workspace_the_hand_plans_no_push_past_it():
+    filter_config = CursorFilterConfig(smoothing_s=0.05)
+    config = EnvConfig(smoothing_s=0.05, visual_delay_s=0.0)
+    user = Intention(replace(config.user(), hand_limit_m=0.05), filter_config)
+    user.reset(MinimumJerkReach(np.zeros(2), np.array([0.0, 0.08]), 0.1, 0.5))  # beyond reach
+    stuck = np.zeros(2)  # a follower that never moves: the user keeps wanting to go on
+    for n in range(60):
+        step = user.step(n * BIN_S, follower=stuck)
+        planned = step.hand + np.cumsum(step.lookahead[1:], axis=0) * BIN_S
+        assert np.abs(planned).max() <= 0.05 + 1e-12  # the whole look-ahead stays in reach
+    assert step.hand[1] == pytest.approx(0.05)
+    np.testing.assert_allclose(step.lookahead, 0.0, atol=1e-12)  # pressed at the edge: no movement
 
 
 def test_under_the_papers_leaky_filter_the_user_pushes_to_hold():

@@ -28,7 +28,7 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
     parser.add_argument(
         "--decoder", required=True, help="mlp | ridge | kalman | a decoder checkpoint folder"
     )
-    parser.add_argument("--suite", default="reach-v2", help=f"one of {', '.join(SUITES)}")
+    parser.add_argument("--suite", default="reach-v3", help=f"one of {', '.join(SUITES)}")
     parser.add_argument(
         "--rounds", type=int, default=defaults.rounds, help=f"default {defaults.rounds}"
     )

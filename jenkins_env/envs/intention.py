@@ -218,6 +218,12 @@ class Intention:
         limit = self.config.velocity_limit
         np.minimum(np.maximum(lookahead, -limit, out=lookahead), limit, out=lookahead)
         bound = self.config.hand_limit_m
+        planned = self.hand + np.cumsum(lookahead, axis=0) * self.dt
+        if np.any(np.abs(planned) > bound):
+            # The hand cannot leave its workspace, so neither does its plan: the encoder must
+            # not see a push the hand cannot make (at the edge it would decode as movement).
+            np.minimum(np.maximum(planned, -bound, out=planned), bound, out=planned)
+            lookahead[1:] = np.diff(planned, axis=0) / self.dt
         hand = np.minimum(np.maximum(self.hand + lookahead[0] * self.dt, -bound), bound)
         lookahead[0] = (hand - self.hand) / self.dt
         self.hand = hand

@@ -47,7 +47,7 @@ class JenkinsTrackEnv(JenkinsReachEnv):
     ## Version History
     * v0 (0.2.0): the closed loop of ``JenkinsReach-v0`` 0.2.0 (cursor filter with exact
       integration and smoothing, the leader as the user's hand, a user who sees late, the
-      retrained encoder); scored by ``track-v2``.
+      retrained encoder); scored by ``track-v3``.
     * v0 (0.1.0): initial release.
     """
 

@@ -114,7 +114,7 @@ def plot_reaches(traces, task, title: str, path: Path, radius_m: float) -> None:
 def run_leaderboard(
     out,
     *,
-    suite: str | Suite = "reach-v2",
+    suite: str | Suite = "reach-v3",
     episodes: int | None = None,
     decoders=BASELINES,
     num_envs: int = DEFAULT_NUM_ENVS,

@@ -3,7 +3,7 @@
 A decoder fit on recorded reaches meets, in closed loop, movements it never saw:
 corrections, holds, overshoots. ReFIT (Gilja et al. 2012, Nat. Neurosci. 15:1752)
 recalibrates it on closed-loop data labelled with an estimate of what the user intended.
-``refit(decoder, suite="reach-v2", rounds=3, episodes=100, labels="refit")`` does that:
+``refit(decoder, suite="reach-v3", rounds=3, episodes=100, labels="refit")`` does that:
 
 1. run the decoder in closed loop on ``episodes`` episodes per task of the suite, on seeds
    of their own that never overlap a scoring seed (:mod:`~jenkins_env.evaluation.calibration`;
@@ -241,7 +241,7 @@ def fit_keeping_speed(base, training, ran, labelled=None):
     decoders, whose fits scale with their labels, that is the first fit with its output
     scaled by ``1 / r``. On the goal the labels are zero by design (the centre before the go
     cue, the hold: about 40% of a reach's bins), so a refit that slows there follows its
-    labels; counted as shrinkage, it sped every reach up (shipped MLP, 3 rounds on reach-v2:
+    labels; counted as shrinkage, it sped every reach up (shipped MLP, 3 rounds on reach-v3:
     9% faster than it ran, past its best gain, ITR -14%; counted off the goal, 2% and -8%).
     Returns the decoder and ``r``.
     """
@@ -276,7 +276,7 @@ def _score(decoder, suite, settings: RefitSettings, num_envs: int) -> dict:
 
 def refit(
     decoder,
-    suite="reach-v2",
+    suite="reach-v3",
     rounds: int = 3,
     episodes: int = 100,
     labels: str = "refit",

@@ -171,43 +171,43 @@ _REACH_OPEN_LOOP = Task(
 _TRACK = Task("pursuit", "JenkinsTrack-v0", "track", 4000, 16, {**_TRACKING, **_FILTER, **_USER})
 
 SHIPPED_ENCODER_SHA256 = "51810bf5a751abf8c99371d863662fc95b229fda59d5056a90491be9aff279a7"
-"""sha256 of ``models/encoder/weights.pt``, the transformer the v2 suites are scored with."""
+"""sha256 of ``models/encoder/weights.pt``, the transformer the v3 suites are scored with."""
 
 SUITES: dict[str, Suite] = {
     suite.name: suite
     for suite in (
         Suite(
-            "reach-v2",
+            "reach-v3",
             "center-out reaching to 8 targets at 8 cm; exact integration, the user sees late",
             (_REACH,),
             SHIPPED_ENCODER_SHA256,
         ),
         Suite(
-            "reach-paper-v2",
+            "reach-paper-v3",
             "center-out reaching through the paper's decay filter (decay 0.95, no smoothing)",
             (_REACH_PAPER,),
             SHIPPED_ENCODER_SHA256,
         ),
         Suite(
-            "reach-openloop-v2",
+            "reach-openloop-v3",
             "center-out reaching replayed open loop (the user ignores the follower)",
             (_REACH_OPEN_LOOP,),
             SHIPPED_ENCODER_SHA256,
         ),
         Suite(
-            "track-v2",
+            "track-v3",
             "pursuit of a target moving on a circle",
             (_TRACK,),
             SHIPPED_ENCODER_SHA256,
         ),
         Suite(
-            "full-v2",
+            "full-v3",
             "every task: center-out (default and paper filter, open loop) and pursuit",
             (_REACH, _REACH_PAPER, _REACH_OPEN_LOOP, _TRACK),
             SHIPPED_ENCODER_SHA256,
         ),
         Suite(
-            "quick-v2",
+            "quick-v3",
             "a few episodes of center-out reaching and pursuit for continuous integration",
             (replace(_REACH, episodes=8), replace(_TRACK, episodes=2)),
             SHIPPED_ENCODER_SHA256,
@@ -223,14 +223,23 @@ _ENCODER_RETRAINED = (
     "0.2.0 retrained the shipped encoder (sha256 4493caa790b0... -> 51810bf5a751...), so its "
     "scores are not comparable"
 )
+_HAND_BOUNDED = (
+    "0.2.0 keeps the simulated user's plan inside its hand's workspace: at the edge the "
+    "encoder no longer sees a push the leader arm cannot make, which the v2 scores decoded as "
+    "movement"
+)
 RETIRED: dict[str, tuple[str, str]] = {
-    "reach-v0": ("reach-v2", _CLOSED_LOOP_CHANGED),
-    "reach-openloop-v0": ("reach-openloop-v2", _CLOSED_LOOP_CHANGED),
-    "track-v0": ("track-v2", _CLOSED_LOOP_CHANGED),
-    "full-v0": ("full-v2", _CLOSED_LOOP_CHANGED),
-    "quick-v0": ("quick-v2", _CLOSED_LOOP_CHANGED),
+    "reach-v0": ("reach-v3", _CLOSED_LOOP_CHANGED),
+    "reach-openloop-v0": ("reach-openloop-v3", _CLOSED_LOOP_CHANGED),
+    "track-v0": ("track-v3", _CLOSED_LOOP_CHANGED),
+    "full-v0": ("full-v3", _CLOSED_LOOP_CHANGED),
+    "quick-v0": ("quick-v3", _CLOSED_LOOP_CHANGED),
     **{
-        f"{name}-v1": (f"{name}-v2", _ENCODER_RETRAINED)
+        f"{name}-v1": (f"{name}-v3", _ENCODER_RETRAINED)
+        for name in ("reach", "reach-paper", "reach-openloop", "track", "full", "quick")
+    },
+    **{
+        f"{name}-v2": (f"{name}-v3", _HAND_BOUNDED)
         for name in ("reach", "reach-paper", "reach-openloop", "track", "full", "quick")
     },
 }
