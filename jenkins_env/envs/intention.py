@@ -20,6 +20,10 @@ remaining in the current movement, at least ``correction_s``. While the referenc
 (a hold) and the prediction is within ``deadzone_m`` of it, the user is on the target and
 intends no correction, so its hand comes to rest.
 
+The hand is bounded to its workspace (``hand_limit_m``, the leader's reach plane): a plan
+that would leave it is held at the edge, the look-ahead included, so the encoder only ever
+sees movement the leader arm can make.
+
 ``live`` (:class:`LiveUser`): the user is a person whose hand is the real leader arm
 (``backend="hardware"`` with ``leader_port``); nothing is simulated (see the class).
 """

@@ -170,6 +170,10 @@ class JenkinsReachEnv(gym.Env):
     The tracking task's parameters (``track_*``) are described on ``JenkinsTrack-v0``.
 
     ## Version History
+    * v0 (0.2.0, second change): the simulated user's plan, look-ahead included, stays inside
+      its hand's workspace; before, a hand held at the edge still planned (and the encoder
+      encoded) a push it could not make, which decoders turned into movement. Scored by the
+      ``*-v3`` suites (the ``*-v2`` ones are retired).
     * v0 (0.2.0): a closed loop that closes. The cursor filter integrates exactly by default
       (``decay=1``, was 0.95) and smooths velocity (``smoothing_s=0.1``; new ``gain``); the
       leader arm is the user's hand and the encoder's input is its planned velocity (no

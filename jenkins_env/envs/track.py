@@ -45,9 +45,11 @@ class JenkinsTrackEnv(JenkinsReachEnv):
     | ``max_episode_s`` | float | 9.0 | truncation time (s) |
 
     ## Version History
+    * v0 (0.2.0, second change): as ``JenkinsReach-v0``, the user's plan stays inside its
+      hand's workspace; scored by ``track-v3``.
     * v0 (0.2.0): the closed loop of ``JenkinsReach-v0`` 0.2.0 (cursor filter with exact
       integration and smoothing, the leader as the user's hand, a user who sees late, the
-      retrained encoder); scored by ``track-v3``.
+      retrained encoder); scored by ``track-v2``.
     * v0 (0.1.0): initial release.
     """
 
