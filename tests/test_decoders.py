@@ -168,32 +168,27 @@ def test_a_fitted_decoder_refits_with_its_own_settings(toy, toy_decoders, name):
         decoder.fit([Episode(np.zeros((5, decoder.n_units + 1)), np.zeros((5, 2)))])
 
 
-def test_a_fitted_mlp_refits_by_fine_tuning_its_own_weights(toy, toy_decoders):
-    from jenkins_env.decoders.mlp import REFIT_EPOCHS, REFIT_LR_FACTOR
-
+def test_a_fitted_mlp_refits_its_readout_in_closed_form(toy, toy_decoders):
+    counts, _, _, starts = toy
     episodes = toy_episodes(toy)
     mlp = toy_decoders["mlp"]
     refit = mlp.fit(episodes[:15])
     again = mlp.fit(episodes[:15])
     assert all(torch.equal(refit.weights()[k], again.weights()[k]) for k in refit.weights())
+    changed = {k for k in mlp.weights() if not torch.equal(mlp.weights()[k], refit.weights()[k])}
+    assert changed == {"4.weight", "4.bias"}  # the features stay, the readout is refit
     assert refit.card["normalisation"] == mlp.card["normalisation"]
-    assert refit.card["training"]["fine_tuned"] == {
-        "epochs": REFIT_EPOCHS,
-        "lr": mlp.config().lr * REFIT_LR_FACTOR,
-        "times": 1,
-    }
-    assert refit.config() == mlp.config()  # the recipe stays; a second refit fine-tunes alike
-    assert refit.fit(episodes[:15]).card["training"]["fine_tuned"]["times"] == 2
-    fresh = mlp.config().fit(episodes[:15])
-    counts = toy[0][:400]
-    start = mlp.predict(counts)
-    # starting from its own weights at a tenth of the rate, it stays nearer to itself
-    assert (
-        np.abs(refit.predict(counts) - start).mean() < np.abs(fresh.predict(counts) - start).mean()
+    assert refit.card["training"]["readout_refit"]["times"] == 1
+    assert refit.config() == mlp.config()  # the recipe stays
+    assert refit.fit(episodes[:15]).card["training"]["readout_refit"]["times"] == 2
+    # labelled with its own outputs, the least-squares readout gives the decoder back
+    own = [Episode(e.counts, mlp.predict(e.counts)) for e in episodes]
+    np.testing.assert_allclose(
+        mlp.fit(own).predict(counts, starts), mlp.predict(counts, starts), atol=2e-3
     )
 
 
-def test_an_mlp_ensemble_is_the_mean_of_its_members_and_refits_them_apart(toy):
+def test_an_mlp_ensemble_is_the_mean_of_its_members(toy):
     counts, _, velocity, starts = toy
     small = MLPConfig(epochs=1, hidden=(16, 8), members=3)
     ensemble = fit_mlp(counts, velocity, starts, small)
@@ -207,13 +202,9 @@ def test_an_mlp_ensemble_is_the_mean_of_its_members_and_refits_them_apart(toy):
     np.testing.assert_allclose(
         stream(ensemble, counts, starts), ensemble.predict(counts, starts), atol=1e-5
     )
-    refit = ensemble.fit(toy_episodes(toy)[:10])
     between = 1 - torch.block_diag(*[torch.ones(8, 16)] * 3)
-    assert torch.all(
-        refit.weights()["2.weight"].float() * between == 0
-    )  # no weights across members
-    assert not torch.equal(refit.weights()["2.weight"], ensemble.weights()["2.weight"])
-    assert refit.config() == small
+    assert torch.all(ensemble.weights()["2.weight"].float() * between == 0)  # members apart
+    assert ensemble.fit(toy_episodes(toy)[:10]).config() == small
 
 
 def test_what_cannot_be_fit_gets_one_clear_error(toy):

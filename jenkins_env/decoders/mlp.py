@@ -18,6 +18,7 @@ file); the decoder always runs the stored weights.
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import asdict, dataclass, fields, replace
 
@@ -34,18 +35,21 @@ from jenkins_env.decoders.windows import (
     pad_trials,
     trial_bounds,
     window_rows,
+    windowed_linear,
 )
 from jenkins_env.errors import CheckpointError
 from jenkins_env.evaluation.metrics import r2_score
 
 STORED_DTYPE = torch.float16
 
-REFIT_EPOCHS = 2
-REFIT_LR_FACTOR = 0.1
-"""A fitted MLP refits by fine-tuning its own weights for ``REFIT_EPOCHS`` epochs at
-``REFIT_LR_FACTOR`` times its learning rate, with its own normalisation: retraining from a new
-initialisation gives a different network each time (3 seeds on the same data: ITR 1.34-1.42
-on reach-v2), which would drown what the new labels change."""
+READOUT_PENALTY = 1e-3
+"""Ridge penalty of a refit readout, relative to the mean variance of the hidden features.
+
+A fitted MLP refits its readout only (the output layer on its last hidden layer's features,
+by least squares in closed form), as ReFIT-KF refits its observation model: deterministic, a
+few seconds, and a fit that scales with its labels, which the refit's speed rule relies on.
+Fine-tuning every weight instead (2 epochs at a tenth of the learning rate) lost 4-8% of ITR
+on reach-v2 / reach-v3 whatever the labels, the user's true intention included."""
 
 
 @dataclass(frozen=True)
@@ -178,9 +182,34 @@ class MLPDecoder(WindowedLinearDecoder):
         return MLPConfig(**settings)
 
     def _refit(self, stacked, validation, progress: bool) -> MLPDecoder:
-        """This MLP fine-tuned on ``stacked`` (see ``REFIT_EPOCHS``); this one is unchanged."""
-        val = None if validation is None else stack_episodes(validation, "validation").arrays()
-        return fit_mlp(*stacked.arrays(), self.config(), val, progress, start=self)
+        """This MLP with its readout refit on ``stacked`` (see ``READOUT_PENALTY``); this one
+        is unchanged. ``validation`` and ``progress`` are not needed by a closed-form fit."""
+        counts, velocity, starts = stacked.arrays()
+        first = windowed_linear(*self._batch(counts, starts), self._by_lag, self._bias)
+        features = np.maximum(np.maximum(first, 0) @ self._w2 + self._b2, 0).astype(float)
+        feature_mean, velocity_mean = features.mean(axis=0), velocity.mean(axis=0)
+        centred = features - feature_mean
+        gram = centred.T @ centred
+        penalty = READOUT_PENALTY * np.trace(gram) / len(gram)
+        readout = np.linalg.solve(
+            gram + penalty * np.eye(len(gram)), centred.T @ (velocity - velocity_mean)
+        )
+        bias = velocity_mean - feature_mean @ readout
+        norm = self.card["normalisation"]
+        std, mean = np.asarray(norm["velocity_std"]), np.asarray(norm["velocity_mean"])
+        weights = dict(self._state)
+        weights["4.weight"] = torch.from_numpy((readout / std).T.astype(np.float32))
+        weights["4.bias"] = torch.from_numpy(((bias - mean) / std).astype(np.float32))
+        card = copy.deepcopy(self.card)
+        training = card["training"]
+        previous = training.get("readout_refit", {})
+        training["readout_refit"] = {
+            "penalty": READOUT_PENALTY,
+            "times": previous.get("times", 0) + 1,
+            "features_fit_on_bins": previous.get("features_fit_on_bins", training["n_bins"]),
+        }
+        training.update(n_bins=len(velocity), n_episodes=len(starts) - 1)  # the readout's data
+        return MLPDecoder(card, weights)
 
     def _head(self, first: np.ndarray) -> np.ndarray:
         hidden = np.maximum(first, 0) @ self._w2 + self._b2
@@ -247,68 +276,41 @@ def fit_mlp(
     config: MLPConfig = MLPConfig(),
     validation: tuple | None = None,
     progress: bool = False,
-    start: MLPDecoder | None = None,
 ) -> MLPDecoder:
     """Train the MLP on ``counts (T, U)`` -> ``velocity (T, 2)`` m/s, episodes at ``trial_starts``.
 
     ``config.members`` networks are trained (seeds ``config.seed + i``) and folded into one
     (see the module doc). ``validation`` is ``(counts, velocity, trial_starts)`` scored after
-    every epoch (the card keeps the members' mean per epoch). ``start``: a fitted MLP of the
-    same shape to fine-tune (its folded weights and normalisation, ``REFIT_EPOCHS`` epochs at
-    ``REFIT_LR_FACTOR * config.lr``, the members kept apart) instead of training fresh
-    initialisations; the card keeps ``config`` as the recipe. Deterministic for a given
+    every epoch (the card keeps the members' mean per epoch). Deterministic for a given
     ``config.seed`` on the CPU.
     """
     velocity = np.asarray(velocity, dtype=float)
     n_units = counts.shape[1]
-    recipe = config
-    if start is None:
-        norm = _normalisation(np.asarray(counts, dtype=float), velocity)
-    else:
-        norm = start.card["normalisation"]
-        config = replace(config, epochs=REFIT_EPOCHS, lr=config.lr * REFIT_LR_FACTOR)
+    norm = _normalisation(np.asarray(counts, dtype=float), velocity)
     device = torch.device(config.device)
     if device.type == "cuda" and not torch.cuda.is_available():
         raise ValueError("--device cuda was asked for but torch sees no CUDA device; use cpu")
     window = config.window_bins
     train = _Windows(counts, velocity, trial_starts, norm, device, window)
     val = _Windows(*validation, norm, device, window) if validation is not None else None
-    n_inputs = n_units * window
-    if start is None:
-        states, histories = [], []
-        for i in range(config.members):
-            torch.manual_seed(config.seed + i)
-            net = build_network(n_inputs, config.hidden, config.dropout)
-            label = "mlp" if config.members == 1 else f"mlp {i + 1}/{config.members}"
-            history = _train(
-                net, train, val, norm, replace(config, seed=config.seed + i), label, progress
-            )
-            states.append(net.state_dict())
-            histories.append(history)
-        state = _fold(states)
-        history = np.mean(histories, axis=0).tolist() if val is not None else []
-    else:
-        torch.manual_seed(config.seed)
-        net = build_network(n_inputs, tuple(start.card["hidden"]), config.dropout)
-        net.load_state_dict({name: t.float() for name, t in start.weights().items()})
-        if config.members > 1:  # keep the members apart: no weights between their layers
-            mask = torch.block_diag(
-                *[torch.ones(config.hidden[1], config.hidden[0])] * config.members
-            )
-            net[2].weight.register_hook(lambda grad: grad * mask.to(grad.device))
-        history = _train(net, train, val, norm, config, "mlp fine-tune", progress)
-        state = net.state_dict()
-    hidden = [size * config.members for size in config.hidden]
+    states, histories = [], []
+    for i in range(config.members):
+        torch.manual_seed(config.seed + i)
+        net = build_network(n_units * window, config.hidden, config.dropout)
+        label = "mlp" if config.members == 1 else f"mlp {i + 1}/{config.members}"
+        member = replace(config, seed=config.seed + i)
+        histories.append(_train(net, train, val, norm, member, label, progress))
+        states.append(net.state_dict())
     card = {
         "kind": "decoder/mlp",
         "n_units": n_units,
         "bin_s": BIN_S,
         "window_bins": window,
         "window_rule": WINDOW_RULE,
-        "hidden": hidden,
+        "hidden": [size * config.members for size in config.hidden],
         "normalisation": norm,
         "training": {
-            **asdict(recipe),
+            **asdict(config),
             "hidden": list(config.hidden),
             "loss": "mse",
             "optimiser": "adam",
@@ -316,15 +318,9 @@ def fit_mlp(
             "n_episodes": len(trial_bounds(trial_starts, len(train))) - 1,
         },
         "weights_dtype": str(STORED_DTYPE).removeprefix("torch."),
-        "val_r2_per_epoch": history,
+        "val_r2_per_epoch": np.mean(histories, axis=0).tolist() if val is not None else [],
     }
-    if start is not None:
-        card["training"]["fine_tuned"] = {
-            "epochs": config.epochs,
-            "lr": config.lr,
-            "times": start.card.get("training", {}).get("fine_tuned", {}).get("times", 0) + 1,
-        }
-    return MLPDecoder(card, {name: t.cpu() for name, t in state.items()})
+    return MLPDecoder(card, {name: t.cpu() for name, t in _fold(states).items()})
 
 
 def _train(net, train: _Windows, val, norm: dict, config: MLPConfig, label: str, progress: bool):
