@@ -15,7 +15,8 @@ progress=False) -> decoder`` is :class:`Fittable` (``episodes``: a sequence of
   ``RidgeConfig().fit(episodes)``, ``KalmanConfig().fit(episodes)``;
 - a fitted decoder refits with the settings it was trained with (read from its card), on
   new episodes, returning a new decoder and leaving itself unchanged:
-  ``load_decoder("ridge").fit(closed_loop_episodes)``.
+  ``load_decoder("ridge").fit(closed_loop_episodes)`` (ridge and Kalman refit from scratch;
+  the MLP refits its readout on its own features, ``mlp.READOUT_PENALTY``).
 
 ``validation`` (episodes too) tracks the MLP per epoch and chooses the Kalman filter's
 neural lag; ridge chooses its penalty by cross-validation over the training episodes.
