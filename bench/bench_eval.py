@@ -12,7 +12,9 @@ from __future__ import annotations
 import time
 import warnings
 
-SUITE = "reach-v3"
+from jenkins_env.evaluation.suite import DEFAULT_SUITE
+
+SUITE = DEFAULT_SUITE
 PARALLEL = 16
 
 

@@ -23,6 +23,8 @@ from pathlib import Path
 
 import pytest
 
+from jenkins_env.evaluation.suite import QUICK_SUITE
+
 UPDATE_ENV = "JENKINS_UPDATE_BASELINES"
 DEFAULT_METRICS = ("success_rate", "itr_bits_per_s")
 
@@ -47,7 +49,7 @@ class BaselineCheck:
     def check(
         self,
         decoder,
-        suite="quick-v3",
+        suite=QUICK_SUITE,
         *,
         baseline=None,
         metrics=DEFAULT_METRICS,

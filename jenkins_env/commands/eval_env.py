@@ -29,7 +29,6 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
         help=f"{' | '.join(BUILTIN_DECODERS)} | a checkpoint folder | a stable-baselines3 .zip "
         "| module:attr (an object with reset() and step(spike_counts) -> velocity, or a class)",
     )
-    parser.add_argument("--suite", default="reach-v3", help=f"one of {', '.join(_suites())}")
     parser.add_argument("--episodes", type=int, help="episodes per task (default: the suite's)")
     add_suite_flags(parser, num_envs=DEFAULT_NUM_ENVS)
     parser.add_argument("--save-episodes", metavar="FILE.nwb", help="write every episode as NWB")
@@ -59,12 +58,6 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
     )
     add_json_flag(parser)
     return parser
-
-
-def _suites():
-    from jenkins_env.evaluation.suite import SUITES
-
-    return SUITES
 
 
 def _leaderboard(args) -> int:

@@ -61,7 +61,10 @@ def run_command(parser: argparse.ArgumentParser, argv, work, errors=(), *, messa
 
 
 def add_suite_flags(parser: argparse.ArgumentParser, num_envs: int) -> None:
-    """``--encoder`` and ``--num-envs`` of the commands that run an evaluation suite."""
+    """``--suite``, ``--encoder`` and ``--num-envs`` of the commands that run an evaluation suite."""
+    from jenkins_env.evaluation.suite import DEFAULT_SUITE, SUITES
+
+    parser.add_argument("--suite", default=DEFAULT_SUITE, help=f"one of {', '.join(SUITES)}")
     parser.add_argument(
         "--encoder",
         help="replace the suite's encoder (transformer | analytic | a folder); the suite is renamed",

@@ -21,14 +21,12 @@ from jenkins_env.commands.shared import add_suite_flags, progress_wanted, run_co
 
 def build_parser(prog: str) -> argparse.ArgumentParser:
     from jenkins_env.evaluation.refit import LABELS, RefitSettings
-    from jenkins_env.evaluation.suite import SUITES
 
     defaults = RefitSettings()
     parser = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
     parser.add_argument(
         "--decoder", required=True, help="mlp | ridge | kalman | a decoder checkpoint folder"
     )
-    parser.add_argument("--suite", default="reach-v3", help=f"one of {', '.join(SUITES)}")
     parser.add_argument(
         "--rounds", type=int, default=defaults.rounds, help=f"default {defaults.rounds}"
     )

@@ -6,7 +6,8 @@ different initialisations (an ensemble: each network's errors on movement it nev
 partly its own, so the average generalises better); the members are stored folded into one
 network of the same form, ``members`` times wider, whose second layer is block-diagonal and
 whose output layer averages, so running, streaming and ONNX export see one MLP. Inputs are
-counts standardised per unit, outputs velocity standardised per axis; both statistics live in the card. The paper trains a 50-bin (1 s) window with MSE,
+counts standardised per unit, outputs velocity standardised per axis; both statistics live
+in the card. The paper trains a 50-bin (1 s) window with MSE,
 Adam, lr 1e-4, batch 200, ~12 epochs (``PAPER_MLP``); :class:`MLPConfig`'s defaults are the
 recipe that generalises beyond the centre-out trial's stereotyped time course (a shorter
 window, a cosine-annealed learning rate; measured per movement kind in the shipped card).
@@ -186,7 +187,7 @@ class MLPDecoder(WindowedLinearDecoder):
         is unchanged. ``validation`` and ``progress`` are not needed by a closed-form fit."""
         counts, velocity, starts = stacked.arrays()
         first = windowed_linear(*self._batch(counts, starts), self._by_lag, self._bias)
-        features = np.maximum(np.maximum(first, 0) @ self._w2 + self._b2, 0).astype(float)
+        features = self._features(first).astype(float)
         feature_mean, velocity_mean = features.mean(axis=0), velocity.mean(axis=0)
         centred = features - feature_mean
         gram = centred.T @ centred
@@ -211,9 +212,12 @@ class MLPDecoder(WindowedLinearDecoder):
         training.update(n_bins=len(velocity), n_episodes=len(starts) - 1)  # the readout's data
         return MLPDecoder(card, weights)
 
+    def _features(self, first: np.ndarray) -> np.ndarray:
+        """The last hidden layer's activations for the first layer's outputs ``first``."""
+        return np.maximum(np.maximum(first, 0) @ self._w2 + self._b2, 0)
+
     def _head(self, first: np.ndarray) -> np.ndarray:
-        hidden = np.maximum(first, 0) @ self._w2 + self._b2
-        return (np.maximum(hidden, 0) @ self._w3 + self._b3).astype(float)
+        return (self._features(first) @ self._w3 + self._b3).astype(float)
 
     def torch_module(self) -> nn.Module:
         """The stored network with its normalisation: raw window ``(B, 50, U)`` -> ``(B, 2)`` m/s."""

@@ -228,7 +228,7 @@ class Intention:
             # not see a push the hand cannot make (at the edge it would decode as movement).
             np.minimum(np.maximum(planned, -bound, out=planned), bound, out=planned)
             lookahead[1:] = np.diff(planned, axis=0) / self.dt
-        hand = np.minimum(np.maximum(self.hand + lookahead[0] * self.dt, -bound), bound)
+        hand = planned[0].copy()  # self.hand + lookahead[0] * dt, bounded
         lookahead[0] = (hand - self.hand) / self.dt
         self.hand = hand
         self._remember(lookahead[0])

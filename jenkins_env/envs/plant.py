@@ -14,7 +14,7 @@ import numpy as np
 
 from jenkins_env.hw.control_table import DEFAULT_BAUDRATE
 from jenkins_env.kinematics import IKSolver, forward_kinematics
-from jenkins_env.reach_plane import HAND_TO_ROBOT, ReachPlane, hand_to_robot, robot_to_hand
+from jenkins_env.reach_plane import ReachPlane, hand_to_robot, robot_to_hand
 
 ARMS = ("follower", "leader")
 
@@ -58,11 +58,7 @@ class HandSpaceIK:
 
     def solve(self, hand_xy: np.ndarray) -> np.ndarray:
         """Joint targets (rad) that put the end effector at ``hand_xy``, from the last solution."""
-        # to_world's arithmetic without its input checks: the solver checks its target
-        xy = np.asarray(hand_xy, dtype=float) * HAND_TO_ROBOT
-        plane = self.plane
-        target = plane.origin + xy[..., :1] * plane.x_axis + xy[..., 1:] * plane.y_axis
-        result = self.solver.solve(target, self.q)
+        result = self.solver.solve(self.to_world(hand_xy), self.q)
         self.q, self.residual_m = result.q, result.residual_m
         return self.q.copy()
 

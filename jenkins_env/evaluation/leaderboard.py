@@ -16,7 +16,7 @@ import numpy as np
 
 from jenkins_env.errors import JenkinsError
 from jenkins_env.evaluation.runner import DEFAULT_NUM_ENVS, run_suite
-from jenkins_env.evaluation.suite import Suite, get_suite
+from jenkins_env.evaluation.suite import DEFAULT_SUITE, Suite, get_suite
 
 BASELINES = ("oracle", "mlp", "ridge", "kalman", "ppo", "random")
 
@@ -114,7 +114,7 @@ def plot_reaches(traces, task, title: str, path: Path, radius_m: float) -> None:
 def run_leaderboard(
     out,
     *,
-    suite: str | Suite = "reach-v3",
+    suite: str | Suite = DEFAULT_SUITE,
     episodes: int | None = None,
     decoders=BASELINES,
     num_envs: int = DEFAULT_NUM_ENVS,

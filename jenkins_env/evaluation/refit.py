@@ -37,6 +37,7 @@ import numpy as np
 
 from jenkins_env.errors import JenkinsError
 from jenkins_env.evaluation.refit_result import RefitResult, RoundScore
+from jenkins_env.evaluation.suite import DEFAULT_SUITE
 
 LABELS = ("refit", "true")
 """How closed-loop bins are labelled (see the module docstring)."""
@@ -241,7 +242,7 @@ def fit_keeping_speed(base, training, ran, labelled=None):
     decoders, whose fits scale with their labels, that is the first fit with its output
     scaled by ``1 / r``. On the goal the labels are zero by design (the centre before the go
     cue, the hold: about 40% of a reach's bins), so a refit that slows there follows its
-    labels; counted as shrinkage, it sped every reach up (shipped MLP, 3 rounds on reach-v3:
+    labels; counted as shrinkage, it sped every reach up (the one-network MLP, 3 rounds on reach-v2:
     9% faster than it ran, past its best gain, ITR -14%; counted off the goal, 2% and -8%).
     Returns the decoder and ``r``.
     """
@@ -276,7 +277,7 @@ def _score(decoder, suite, settings: RefitSettings, num_envs: int) -> dict:
 
 def refit(
     decoder,
-    suite="reach-v3",
+    suite=DEFAULT_SUITE,
     rounds: int = 3,
     episodes: int = 100,
     labels: str = "refit",

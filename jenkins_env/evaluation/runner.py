@@ -24,7 +24,7 @@ from jenkins_env.evaluation import metrics
 from jenkins_env.evaluation.controllers import Controller, describe_error, resolve_decoder
 from jenkins_env.evaluation.nwb_export import EpisodeTrace
 from jenkins_env.evaluation.report import Episode, Report
-from jenkins_env.evaluation.suite import Suite, Task, check_pins, get_suite
+from jenkins_env.evaluation.suite import DEFAULT_SUITE, Suite, Task, check_pins, get_suite
 
 DEFAULT_NUM_ENVS = 16
 """Parallel env copies per wave (one batched encoder call serves them all)."""
@@ -236,7 +236,7 @@ def make_envs(task: Task, num_envs: int):
 
 def run_suite(
     decoder,
-    suite: str | Suite = "reach-v3",
+    suite: str | Suite = DEFAULT_SUITE,
     episodes: int | None = None,
     *,
     num_envs: int = DEFAULT_NUM_ENVS,
@@ -300,7 +300,7 @@ def run_suite(
 
 def evaluate(
     decoder,
-    suite: str | Suite = "reach-v3",
+    suite: str | Suite = DEFAULT_SUITE,
     episodes: int | None = None,
     save_episodes=None,
     *,

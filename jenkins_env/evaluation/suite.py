@@ -215,6 +215,12 @@ SUITES: dict[str, Suite] = {
     )
 }
 
+DEFAULT_SUITE = "reach-v3"
+"""The suite a decoder is scored on unless another is named: center-out, the default filter."""
+
+QUICK_SUITE = "quick-v3"
+"""A few episodes of every kind of task, for continuous integration."""
+
 _CLOSED_LOOP_CHANGED = (
     "0.2.0 changed the closed loop (exact integration, the leader as the user's hand, a user "
     "who sees late)"
