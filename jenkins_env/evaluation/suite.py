@@ -234,20 +234,16 @@ _HAND_BOUNDED = (
     "encoder no longer sees a push the leader arm cannot make, which the v2 scores decoded as "
     "movement"
 )
+_FAMILIES = tuple(name.rsplit("-v", 1)[0] for name in SUITES)
+"""The current suites' names without their version: reach, reach-paper, ..."""
 RETIRED: dict[str, tuple[str, str]] = {
     "reach-v0": ("reach-v3", _CLOSED_LOOP_CHANGED),
     "reach-openloop-v0": ("reach-openloop-v3", _CLOSED_LOOP_CHANGED),
     "track-v0": ("track-v3", _CLOSED_LOOP_CHANGED),
     "full-v0": ("full-v3", _CLOSED_LOOP_CHANGED),
     "quick-v0": ("quick-v3", _CLOSED_LOOP_CHANGED),
-    **{
-        f"{name}-v1": (f"{name}-v3", _ENCODER_RETRAINED)
-        for name in ("reach", "reach-paper", "reach-openloop", "track", "full", "quick")
-    },
-    **{
-        f"{name}-v2": (f"{name}-v3", _HAND_BOUNDED)
-        for name in ("reach", "reach-paper", "reach-openloop", "track", "full", "quick")
-    },
+    **{f"{name}-v1": (f"{name}-v3", _ENCODER_RETRAINED) for name in _FAMILIES},
+    **{f"{name}-v2": (f"{name}-v3", _HAND_BOUNDED) for name in _FAMILIES},
 }
 """Retired suite -> (its successor, why it was retired)."""
 
