@@ -165,7 +165,9 @@ class MLPDecoder(WindowedLinearDecoder):
         first = params["0.weight"].reshape(hidden[0], w, u) / count_std
         bias1 = params["0.bias"] - np.einsum("hwu,u->h", first, count_mean)
         by_lag = first[:, ::-1, :].transpose(1, 2, 0)  # (lag, unit, hidden), lag 0 = newest
-        self._w2 = np.ascontiguousarray(params["2.weight"].T, dtype=np.float32)
+        self._w2 = _diagonal_blocks(
+            params["2.weight"].T.astype(np.float32), card.get("training", {}).get("members", 1)
+        )
         self._b2 = params["2.bias"].astype(np.float32)
         self._w3 = np.ascontiguousarray(params["4.weight"].T * vel_std, dtype=np.float32)
         self._b3 = (params["4.bias"] * vel_std + vel_mean).astype(np.float32)
@@ -214,7 +216,10 @@ class MLPDecoder(WindowedLinearDecoder):
 
     def _features(self, first: np.ndarray) -> np.ndarray:
         """The last hidden layer's activations for the first layer's outputs ``first``."""
-        return np.maximum(np.maximum(first, 0) @ self._w2 + self._b2, 0)
+        members, size, _ = self._w2.shape
+        by_member = np.maximum(first, 0).reshape(-1, members, size).transpose(1, 0, 2)
+        hidden = (by_member @ self._w2).transpose(1, 0, 2).reshape(*first.shape[:-1], -1)
+        return np.maximum(hidden + self._b2, 0)
 
     def _head(self, first: np.ndarray) -> np.ndarray:
         return (self._features(first) @ self._w3 + self._b3).astype(float)
@@ -353,6 +358,21 @@ def _train(net, train: _Windows, val, norm: dict, config: MLPConfig, label: str,
             history.append(_score(net, val, norm))
             epochs.set_postfix(val_r2=f"{history[-1]:.3f}")
     return history
+
+
+def _diagonal_blocks(weight: np.ndarray, members: int) -> np.ndarray:
+    """A folded ensemble's second layer ``(in, out)`` as its members' blocks ``(members, in /
+    members, out / members)``, so a step multiplies only those (a fifth of the work for five);
+    one block when the layer is not block-diagonal."""
+    rows, cols = weight.shape
+    if members > 1 and rows % members == 0 and cols % members == 0:
+        r, c = rows // members, cols // members
+        blocks = np.stack(
+            [weight[i * r : (i + 1) * r, i * c : (i + 1) * c] for i in range(members)]
+        )
+        if np.count_nonzero(weight) == np.count_nonzero(blocks):
+            return np.ascontiguousarray(blocks)
+    return np.ascontiguousarray(weight[None])
 
 
 def _fold(states: list[dict]) -> dict[str, torch.Tensor]:
