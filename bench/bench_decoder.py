@@ -2,8 +2,8 @@
 
 Latency is the median wall time of one ``step()`` (µs) on counts from the embedded
 session's test trials, resetting at each trial start. Training cost is one MLP epoch (the
-paper's batch 200), in seconds per 1000 trials of that session (it grows linearly with
-trials), and one ridge / Kalman fit on the same training trials (ridge is dominated by its
+paper's batch 200) and one GRU member's epoch, in seconds per 1000 trials of that session
+(they grow linearly with trials), and one ridge / Kalman fit on the same training trials (ridge is dominated by its
 fixed-size eigendecompositions, so it is reported as is, not per 1000 trials; not in --quick).
 """
 
@@ -32,7 +32,9 @@ def run(ctx) -> dict:
     from jenkins_env.data import default_session_path, read_session, split_session
     from jenkins_env.decoders import (
         DECODERS,
+        GRUConfig,
         MLPConfig,
+        fit_gru,
         fit_kalman,
         fit_mlp,
         fit_ridge,
@@ -59,6 +61,9 @@ def run(ctx) -> dict:
     result["mlp_train_samples_per_s_over_anchor"] = (
         subset.n_bins / (result["mlp_epoch_s_per_1000_trials"] / per_1000) / ctx.anchor_steps_per_s
     )
+    begin = time.perf_counter()
+    fit_gru(*arrays, GRUConfig(epochs=1, members=1))
+    result["gru_member_epoch_s_per_1000_trials"] = (time.perf_counter() - begin) * per_1000
     begin = time.perf_counter()
     fit_kalman(*arrays)
     result["kalman_fit_s"] = time.perf_counter() - begin

@@ -14,7 +14,7 @@ import sys
 HELP: tuple[tuple[str, str], ...] = (
     ("demo", "run the paper's loop headless on the shipped models"),
     ("data", "synthesise, inspect or fetch NWB sessions (synth, info, fetch)"),
-    ("train decoder", "train the MLP, ridge and Kalman decoders"),
+    ("train decoder", "train the MLP, ridge, Kalman and GRU decoders"),
     ("train encoder", "train the transformer encoder"),
     ("train ppo", "train a stable-baselines3 PPO agent on the env"),
     ("train refit", "recalibrate a decoder on closed-loop data (ReFIT)"),

@@ -13,11 +13,13 @@ from jenkins_env.decoders import (
     Decoder,
     Episode,
     Fittable,
+    GRUConfig,
     KalmanConfig,
     KalmanDecoder,
     MLPConfig,
     RidgeConfig,
     fit_decoder,
+    fit_gru,
     fit_kalman,
     fit_mlp,
     fit_ridge,
@@ -60,7 +62,11 @@ def toy_decoders(toy):
         "mlp": fit_mlp(counts, velocity, starts, MLPConfig(epochs=2, lr=1e-3)),
         "ridge": fit_ridge(counts, velocity, starts),
         "kalman": fit_kalman(counts, velocity, starts, KalmanConfig(lags_bins=(2,))),
+        "gru": fit_gru(counts, velocity, starts, TINY_GRU),
     }
+
+
+TINY_GRU = GRUConfig(epochs=2, hidden=16, members=2)
 
 
 def stream(decoder, counts, starts):
@@ -78,8 +84,9 @@ def test_batch_equals_streaming(toy, toy_decoders, name):
     assert isinstance(decoder, Decoder)
     batch = decoder.predict(counts, starts)
     assert batch.shape == (len(counts), 2)
-    # Equal up to float32 rounding of the MLP (BLAS sums in another order); float64 otherwise.
-    tol = 1e-5 if name == "mlp" else 1e-10
+    # Equal up to float32 rounding of the MLP and the GRU (BLAS sums in another order);
+    # float64 otherwise.
+    tol = 1e-5 if name in ("mlp", "gru") else 1e-10
     np.testing.assert_allclose(stream(decoder, counts, starts), batch, rtol=0, atol=tol)
 
 
@@ -111,6 +118,34 @@ def test_mlp_torch_module_matches_numpy(toy, toy_decoders):
     with torch.no_grad():
         expected = decoder.torch_module()(window).numpy()[0]
     np.testing.assert_allclose(decoder.predict(counts, starts)[t], expected, atol=1e-5)
+
+
+def test_gru_torch_module_matches_numpy_and_states_never_cross_episodes(toy, toy_decoders):
+    counts, _, _, starts = toy
+    decoder = toy_decoders["gru"]
+    batch = decoder.predict(counts, starts)
+    trial = slice(starts[3], starts[4])
+    with torch.no_grad():
+        expected = decoder.torch_module()(torch.tensor(counts[trial][None], dtype=torch.float32))
+    np.testing.assert_allclose(batch[trial], expected.numpy()[0], atol=1e-5)
+    # An episode decodes the same alone as among others: each starts from a zero state.
+    np.testing.assert_allclose(decoder.predict(counts[trial]), batch[trial], atol=1e-6)
+    # ... while one long episode carries its state on into the same bins.
+    assert not np.allclose(decoder.predict(counts)[trial], batch[trial], atol=1e-3)
+
+
+def test_gru_training_is_deterministic_and_an_ensemble_is_the_mean_of_its_members(toy):
+    counts, _, velocity, starts = toy
+    a = fit_gru(counts, velocity, starts, replace(TINY_GRU, epochs=1, seed=3))
+    b = fit_gru(counts, velocity, starts, replace(TINY_GRU, epochs=1, seed=3))
+    assert all(torch.equal(a.weights()[k], b.weights()[k]) for k in a.weights())
+    members = [
+        fit_gru(counts, velocity, starts, replace(TINY_GRU, epochs=1, members=1, seed=seed))
+        for seed in (3, 4)
+    ]
+    mean = np.mean([m.predict(counts, starts) for m in members], axis=0)
+    np.testing.assert_allclose(a.predict(counts, starts), mean, atol=1e-6)
+    assert a.config() == replace(TINY_GRU, epochs=1, seed=3)
 
 
 def test_mlp_training_is_deterministic(toy):
@@ -269,8 +304,22 @@ def trained(tiny_nwb, tmp_path_factory):
 
     out = tmp_path_factory.mktemp("decoders")
     return out, _run(
-        main, ["--nwb", str(tiny_nwb), "--out", str(out), "--epochs", "8", "--lr", "1e-3", "--json"]
+        main,
+        [
+            "--nwb",
+            str(tiny_nwb),
+            "--out",
+            str(out),
+            "--epochs",
+            "8",
+            "--lr",
+            "1e-3",
+            *TINY_GRU_ARGS,
+        ],
     )
+
+
+TINY_GRU_ARGS = ("--gru-epochs", "40", "--gru-hidden", "16", "--gru-members", "1", "--json")
 
 
 def _run(main, argv, code=0, prog="jenkins train decoder"):
@@ -356,7 +405,8 @@ def test_mismatched_checkpoint_is_refused(trained, wide_nwb, tmp_path):
 def test_same_command_trains_on_another_unit_count(wide_nwb, tmp_path):
     from jenkins_env.commands.train_decoder import main
 
-    argv = ["--nwb", str(wide_nwb), "--out", str(tmp_path / "out"), "--epochs", "1", "--json"]
+    argv = ["--nwb", str(wide_nwb), "--out", str(tmp_path / "out"), "--epochs", "1"]
+    argv += ["--gru-epochs", "1", "--gru-hidden", "8", "--gru-members", "1", "--json"]
     assert _run(main, argv)["n_units"] == 96
     assert load_decoder(tmp_path / "out" / "kalman", n_units=96).n_units == 96
 

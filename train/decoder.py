@@ -1,10 +1,10 @@
-"""Fit the MLP, ridge and Kalman decoders on one NWB session (``jenkins train decoder``).
+"""Fit the MLP, ridge, Kalman and GRU decoders on one NWB session (``jenkins train decoder``).
 
-All three see the same chronological split (``jenkins_env.data.split_session``) and fit
+All four see the same chronological split (``jenkins_env.data.split_session``) and fit
 through the decoders' fit protocol on one episode per trial (no window or filter dynamics
 cross a trial's edges): they fit on the training trials, the validation trials pick the
-Kalman lag and track the MLP per epoch, and the held-out test trials give the reported R².
-``--out DIR`` receives ``DIR/mlp``, ``DIR/ridge`` and ``DIR/kalman``, each a checkpoint with
+Kalman lag and track the MLP and the GRU per epoch, and the held-out test trials give the reported R².
+``--out DIR`` receives ``DIR/mlp``, ``DIR/ridge``, ``DIR/kalman`` and ``DIR/gru``, each a checkpoint with
 its model card (command, seed, data fingerprint, split, metrics, fit time).
 """
 
@@ -15,13 +15,19 @@ import time
 from pathlib import Path
 
 
-def train_decoders(session, out: Path, mlp_config, command: str, progress: bool = False) -> dict:
-    """Fit, score and save the three decoders (``command`` goes in the cards); the result."""
+def train_decoders(
+    session, out: Path, mlp_config, command: str, progress: bool = False, gru_config=None
+) -> dict:
+    """Fit, score and save the four decoders (``command`` goes in the cards); the result.
+
+    ``gru_config``: the GRU's settings (default: ``GRUConfig(seed=mlp_config.seed)``).
+    """
     import torch
 
     from ..checkpoint import save_checkpoint
     from ..data import default_session_path, split_session
     from ..decoders import (
+        GRUConfig,
         KalmanConfig,
         RidgeConfig,
         fit_decoder,
@@ -34,7 +40,13 @@ def train_decoders(session, out: Path, mlp_config, command: str, progress: bool 
     train, val, test = parts["train"], parts["val"], parts["test"]
     train_episodes = stack_episodes(session_episodes(train))
     val_episodes = stack_episodes(session_episodes(val))
-    configs = {"mlp": mlp_config, "ridge": RidgeConfig(), "kalman": KalmanConfig()}
+    gru_config = gru_config or GRUConfig(seed=mlp_config.seed, device=mlp_config.device)
+    configs = {
+        "mlp": mlp_config,
+        "ridge": RidgeConfig(),
+        "kalman": KalmanConfig(),
+        "gru": gru_config,
+    }
     source = Path(session.source)
     training_data = {
         "file": source.name,
@@ -55,7 +67,7 @@ def train_decoders(session, out: Path, mlp_config, command: str, progress: bool 
         started, started_cpu = time.perf_counter(), time.process_time()
         decoder = fit_decoder(config, train_episodes, val_episodes, progress)
         seconds, cpu_seconds = time.perf_counter() - started, time.process_time() - started_cpu
-        on_gpu = name == "mlp" and mlp_config.device != "cpu"
+        on_gpu = name in ("mlp", "gru") and config.device != "cpu"
         metrics = {"test": evaluate_decoder(decoder, test), "val": evaluate_decoder(decoder, val)}
         decoder.card.update(
             training_data=training_data,
@@ -65,7 +77,7 @@ def train_decoders(session, out: Path, mlp_config, command: str, progress: bool 
             seed=mlp_config.seed,
             fit_seconds=round(seconds, 2),
             fit_cost=f"{seconds:.0f} s wall, {cpu_seconds:.0f} s CPU, "
-            + (mlp_config.device if on_gpu else f"{torch.get_num_threads()} CPU thread(s)")
+            + (config.device if on_gpu else f"{torch.get_num_threads()} CPU thread(s)")
             + f", {platform.machine()}",
         )
         result["checkpoints"][name] = save_checkpoint(out / name, decoder.to_checkpoint())

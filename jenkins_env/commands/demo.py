@@ -28,7 +28,7 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
     )
     add_encoder_flag(parser)
     parser.add_argument(
-        "--decoder", default="mlp", help="mlp, ridge, kalman, oracle, ppo or a folder"
+        "--decoder", default="mlp", help="mlp, ridge, kalman, gru, oracle, ppo or a folder"
     )
     parser.add_argument("--seed", type=int, default=0, help="seed of the first segment's episode")
     parser.add_argument(

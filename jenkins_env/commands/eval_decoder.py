@@ -23,7 +23,7 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
         "--decoder",
         default="mlp",
         help="checkpoint folder (e.g. DIR/mlp from `jenkins train decoder`) or a shipped "
-        "decoder: mlp, ridge, kalman (default: mlp)",
+        "decoder: mlp, ridge, kalman, gru (default: mlp)",
     )
     parser.add_argument(
         "--split", choices=SPLITS, default="test", help="trials to score (default: test)"

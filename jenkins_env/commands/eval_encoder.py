@@ -21,9 +21,9 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
     add_encoder_flag(parser)
     parser.add_argument(
         "--decoders",
-        default="mlp,ridge,kalman",
+        default="mlp,ridge,kalman,gru",
         help="comma-separated decoders (shipped names or folders) scored per movement kind "
-        "(default: mlp,ridge,kalman; 'none' skips)",
+        "(default: %(default)s; 'none' skips)",
     )
     parser.add_argument("--nwb", help="NWB session (default: the embedded synthetic one)")
     parser.add_argument("--seconds", type=float, default=600.0, help="length of the run (s)")

@@ -1,4 +1,4 @@
-"""``jenkins train decoder``: fit the MLP, ridge and Kalman decoders on one NWB session.
+"""``jenkins train decoder``: fit the MLP, ridge, Kalman and GRU decoders on one NWB session.
 
 The fitting is :func:`jenkins_env.train.decoder.train_decoders`.
 """
@@ -11,10 +11,12 @@ from pathlib import Path
 
 from jenkins_env.commands.output import add_json_flag
 from jenkins_env.commands.shared import progress_wanted, run_command
+from jenkins_env.decoders.gru import GRUConfig
 from jenkins_env.decoders.mlp import MLPConfig
 
 DEFAULT_OUT = Path("runs") / "decoder"
 DEFAULT_MLP = MLPConfig()
+DEFAULT_GRU = GRUConfig()
 
 MLP_OPTIONS = (
     ("epochs", int, "epochs"),
@@ -26,6 +28,13 @@ MLP_OPTIONS = (
     ("members", int, "networks averaged (an ensemble from seeds seed, seed+1, ...)"),
 )
 """The MLP settings the command exposes: (``MLPConfig`` field, type, what it is)."""
+
+GRU_OPTIONS = (
+    ("epochs", int, "epochs"),
+    ("hidden", int, "state size"),
+    ("members", int, "networks averaged (seeds seed, seed+1, ...)"),
+)
+"""The GRU settings the command exposes as ``--gru-<field>``: (``GRUConfig`` field, type, what)."""
 
 
 def build_parser(prog: str) -> argparse.ArgumentParser:
@@ -44,8 +53,16 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
             default=default,
             help=f"MLP {what} (default: {default:g})",
         )
+    for name, kind, what in GRU_OPTIONS:
+        default = getattr(DEFAULT_GRU, name)
+        parser.add_argument(
+            "--gru-" + name, type=kind, default=default, help=f"GRU {what} (default: {default:g})"
+        )
     parser.add_argument(
-        "--seed", type=int, default=0, help="seed of the MLP's initialisation and shuffling"
+        "--seed",
+        type=int,
+        default=0,
+        help="seed of the MLP's and the GRU's initialisation and shuffling",
     )
     parser.add_argument(
         "--lr-schedule",
@@ -56,7 +73,9 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
         "--epochs 12 --lr-schedule constant)",
     )
     parser.add_argument(
-        "--device", default="cpu", help="torch device for the MLP: cpu or cuda (default: cpu)"
+        "--device",
+        default="cpu",
+        help="torch device for the MLP and the GRU: cpu or cuda (default: cpu)",
     )
     add_json_flag(parser)
     return parser
@@ -75,9 +94,16 @@ def main(argv: list[str], prog: str = "jenkins train decoder") -> int:
             device=args.device,
             cosine_lr=args.lr_schedule == "cosine",
         )
+        gru_config = GRUConfig(
+            **{name: getattr(args, "gru_" + name) for name, _, _ in GRU_OPTIONS},
+            seed=args.seed,
+            device=args.device,
+        )
         session = read_session(args.nwb or default_session_path(progress=not args.json))
         # The command as typed, from prog and argv (not sys.argv, which differs when embedded).
         command = shlex.join([*prog.split(), *argv])
-        return train_decoders(session, args.out, config, command, progress_wanted(args.json))
+        return train_decoders(
+            session, args.out, config, command, progress_wanted(args.json), gru_config
+        )
 
     return run_command(build_parser(prog), argv, train, (JenkinsError, OSError, ValueError))

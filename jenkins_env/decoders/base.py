@@ -12,13 +12,13 @@ progress=False) -> decoder`` is :class:`Fittable` (``episodes``: a sequence of
 :class:`Episode`, or :class:`StackedEpisodes`):
 
 - a decoder's settings fit from scratch: ``MLPConfig(...).fit(episodes)``,
-  ``RidgeConfig().fit(episodes)``, ``KalmanConfig().fit(episodes)``;
+  ``RidgeConfig().fit(episodes)``, ``KalmanConfig().fit(episodes)``, ``GRUConfig().fit(episodes)``;
 - a fitted decoder refits with the settings it was trained with (read from its card), on
   new episodes, returning a new decoder and leaving itself unchanged:
-  ``load_decoder("ridge").fit(closed_loop_episodes)`` (ridge and Kalman refit from scratch;
+  ``load_decoder("ridge").fit(closed_loop_episodes)`` (ridge, Kalman and the GRU refit from scratch;
   the MLP refits its readout on its own features, ``mlp.READOUT_PENALTY``).
 
-``validation`` (episodes too) tracks the MLP per epoch and chooses the Kalman filter's
+``validation`` (episodes too) tracks the MLP and the GRU per epoch and chooses the Kalman filter's
 neural lag; ridge chooses its penalty by cross-validation over the training episodes.
 :func:`fit_decoder` fits anything, with one clear error for what cannot be fit.
 """
@@ -163,7 +163,7 @@ def fit_decoder(fitter, episodes, validation=None, progress: bool = False) -> De
         raise JenkinsError(
             f"decoder {name!r} cannot be fit: it lacks a fit(episodes, validation=None, "
             "progress=False) method (the protocol in jenkins_env.decoders.base); the shipped "
-            "mlp, ridge and kalman decoders and their configs have one"
+            "mlp, ridge, kalman and gru decoders and their configs have one"
         )
     return fitter.fit(episodes, validation=validation, progress=progress)
 

@@ -7,6 +7,7 @@ from pathlib import Path
 from jenkins_env.checkpoint import CARD_FILE, load_checkpoint
 from jenkins_env.constants import BIN_S
 from jenkins_env.decoders.base import CardDecoder
+from jenkins_env.decoders.gru import GRUDecoder
 from jenkins_env.decoders.kalman import KalmanDecoder
 from jenkins_env.decoders.mlp import MLPDecoder
 from jenkins_env.decoders.ridge import RidgeDecoder
@@ -17,6 +18,7 @@ DECODERS: dict[str, type[CardDecoder]] = {
     "mlp": MLPDecoder,
     "ridge": RidgeDecoder,
     "kalman": KalmanDecoder,
+    "gru": GRUDecoder,
 }
 """Decoder kinds by name; a checkpoint's card kind is ``decoder/<name>``."""
 
@@ -29,7 +31,7 @@ def shipped_decoder_dir(name: str) -> Path:
 
 
 def load_decoder(path_or_name: str | Path = "mlp", n_units: int | None = None) -> CardDecoder:
-    """The shipped decoder ``"mlp" | "ridge" | "kalman"``, or the checkpoint folder at a path.
+    """The shipped decoder ``"mlp" | "ridge" | "kalman" | "gru"``, or the checkpoint folder at a path.
 
     ``n_units`` (and the bin size) are checked against the card; a mismatch raises
     :class:`~jenkins_env.errors.CheckpointError` saying what differs.
@@ -47,7 +49,7 @@ def load_decoder(path_or_name: str | Path = "mlp", n_units: int | None = None) -
         if not directory.is_dir():
             raise CheckpointError(
                 f"no decoder checkpoint at {directory}: give a folder written by `{TRAIN_HINT}` "
-                f"(DIR/mlp, DIR/ridge, DIR/kalman) or one of the names {', '.join(DECODERS)}"
+                f"(DIR/mlp, DIR/ridge, DIR/kalman, DIR/gru) or one of the names {', '.join(DECODERS)}"
             )
         inside = [kind for kind in DECODERS if (directory / kind / CARD_FILE).is_file()]
         if not (directory / CARD_FILE).is_file() and inside:

@@ -8,7 +8,7 @@ Accepted (see :func:`resolve_decoder`):
 - a stable-baselines3 model or policy (``predict(observations, deterministic=True)``), called
   once per step for all parallel episodes;
 - a class or zero-argument factory returning one of the above, made anew for every episode;
-- a name: ``oracle``, ``random``, ``mlp``, ``ridge``, ``kalman``, ``ppo``; a checkpoint
+- a name: ``oracle``, ``random``, ``mlp``, ``ridge``, ``kalman``, ``gru``, ``ppo``; a checkpoint
   folder (``card.json``); a stable-baselines3 ``.zip``; or ``"module:attr"``.
 
 A decoder that raises, returns NaN or infinity, or returns something that is not two numbers
@@ -27,7 +27,7 @@ import numpy as np
 from jenkins_env.checkpoint import CARD_FILE
 from jenkins_env.errors import JenkinsError, unknown_name
 
-BUILTIN_DECODERS = ("oracle", "random", "mlp", "ridge", "kalman", "ppo")
+BUILTIN_DECODERS = ("oracle", "random", "mlp", "ridge", "kalman", "gru", "ppo")
 
 
 class DecoderFailure(JenkinsError):
@@ -239,7 +239,7 @@ def resolve_decoder(
         return PolicyController(spec, lambda seed: policies.OraclePolicy())
     if spec == "random":
         return PolicyController(spec, lambda seed: policies.RandomPolicy(action_limit, seed=seed))
-    if spec in ("mlp", "ridge", "kalman"):
+    if spec in ("mlp", "ridge", "kalman", "gru"):
         from jenkins_env.decoders import load_decoder
 
         return _from_object(load_decoder(spec, n_units=n_units), spec, action_limit)

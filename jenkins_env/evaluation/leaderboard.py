@@ -18,7 +18,7 @@ from jenkins_env.errors import JenkinsError
 from jenkins_env.evaluation.runner import DEFAULT_NUM_ENVS, run_suite
 from jenkins_env.evaluation.suite import DEFAULT_SUITE, Suite, get_suite
 
-BASELINES = ("oracle", "mlp", "ridge", "kalman", "ppo", "random")
+BASELINES = ("oracle", "mlp", "ridge", "kalman", "gru", "ppo", "random")
 
 COLUMNS = (
     ("success_rate", "success", "{:.0%}"),

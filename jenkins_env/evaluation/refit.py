@@ -48,7 +48,7 @@ MIN_SPEED_RATIO = 0.1
 
 _NEEDED = ("reset", "step", "fit", "predict")  # predict: the refit's speed is measured
 _WHAT_REFITS = (
-    "refit takes mlp, ridge, kalman, a decoder checkpoint folder, or an object with reset(), "
+    "refit takes mlp, ridge, kalman, gru, a decoder checkpoint folder, or an object with reset(), "
     "step(counts), fit(episodes, validation=None, progress=False) (the fit protocol of "
     "jenkins_env.decoders.base) and predict(counts, trial_starts)"
 )
