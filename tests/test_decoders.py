@@ -433,6 +433,15 @@ def test_shipped_decoders_load_and_refuse_other_unit_counts(name):
         load_decoder(name, n_units=150)
 
 
+def test_shipped_gru_stays_still_over_a_30000_bin_episode_of_unstructured_spikes():
+    """Ten minutes without a reset (a long env episode): the state neither blows up nor drifts."""
+    gru = load_decoder("gru")
+    rates = np.asarray(gru.card["normalisation"]["count_mean"])
+    velocity = gru.predict(np.random.default_rng(0).poisson(rates, (30_000, len(rates))))
+    assert np.all(np.isfinite(velocity)) and np.abs(velocity).max() < 0.3  # m/s
+    assert np.all(np.abs(velocity[-10_000:].mean(axis=0)) < 0.01)  # m/s: no drift at the end
+
+
 def test_eval_decoder_rescores_a_shipped_card_on_the_embedded_session():
     from jenkins_env.commands.eval_decoder import main
 
