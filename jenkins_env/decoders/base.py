@@ -254,3 +254,25 @@ class WindowedLinearDecoder(CardDecoder):
     def predict(self, counts, trial_starts=None) -> np.ndarray:
         counts, bounds = self._batch(counts, trial_starts)
         return self._head(windowed_linear(counts, bounds, self._by_lag, self._bias))
+
+
+def standardisation(counts: np.ndarray, velocity: np.ndarray) -> dict[str, list[float]]:
+    """Per-unit count and per-axis velocity mean and std of a training set (a card's
+    ``normalisation``); a constant column keeps std 1."""
+    count_std, vel_std = counts.std(axis=0), velocity.std(axis=0)
+    return {
+        "count_mean": counts.mean(axis=0).tolist(),
+        "count_std": np.where(count_std > 0, count_std, 1.0).tolist(),
+        "velocity_mean": velocity.mean(axis=0).tolist(),
+        "velocity_std": np.where(vel_std > 0, vel_std, 1.0).tolist(),
+    }
+
+
+def training_device(name: str):
+    """The torch device a network trains on, or ``ValueError`` for a GPU that is not there."""
+    import torch
+
+    device = torch.device(name)
+    if device.type == "cuda" and not torch.cuda.is_available():
+        raise ValueError("--device cuda was asked for but torch sees no CUDA device; use cpu")
+    return device

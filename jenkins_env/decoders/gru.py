@@ -28,7 +28,12 @@ from torch import nn
 from tqdm import tqdm
 
 from jenkins_env.constants import BIN_S
-from jenkins_env.decoders.base import CardDecoder, stack_episodes
+from jenkins_env.decoders.base import (
+    CardDecoder,
+    stack_episodes,
+    standardisation,
+    training_device,
+)
 from jenkins_env.decoders.windows import check_counts, trial_bounds
 from jenkins_env.errors import CheckpointError
 from jenkins_env.evaluation.metrics import r2_score
@@ -219,16 +224,6 @@ class _RawCountsGRU(nn.Module):
         return mean * self.velocity_std + self.velocity_mean
 
 
-def _normalisation(counts: np.ndarray, velocity: np.ndarray) -> dict[str, list[float]]:
-    count_std, vel_std = counts.std(axis=0), velocity.std(axis=0)
-    return {
-        "count_mean": counts.mean(axis=0).tolist(),
-        "count_std": np.where(count_std > 0, count_std, 1.0).tolist(),
-        "velocity_mean": velocity.mean(axis=0).tolist(),
-        "velocity_std": np.where(vel_std > 0, vel_std, 1.0).tolist(),
-    }
-
-
 def _padded(counts, velocity, bounds, norm, device):
     """Episodes as standardised, zero-padded sequences ``(E, L, U)``, targets ``(E, L, 2)``
     and a mask ``(E, L)`` of the real bins."""
@@ -261,10 +256,8 @@ def fit_gru(
     velocity = np.asarray(velocity, dtype=float)
     bounds = trial_bounds(trial_starts, len(counts))
     bounds = bounds[np.concatenate([[True], np.diff(bounds) > 0])]  # drop empty episodes
-    device = torch.device(config.device)
-    if device.type == "cuda" and not torch.cuda.is_available():
-        raise ValueError("--device cuda was asked for but torch sees no CUDA device; use cpu")
-    norm = _normalisation(counts, velocity)
+    device = training_device(config.device)
+    norm = standardisation(counts, velocity)
     data = _padded(counts, velocity, bounds, norm, device)
     members, histories = [], []
     started = time.perf_counter()

@@ -29,7 +29,12 @@ from torch import nn
 from tqdm import tqdm
 
 from jenkins_env.constants import BIN_S, DECODER_WINDOW_BINS
-from jenkins_env.decoders.base import WindowedLinearDecoder, stack_episodes
+from jenkins_env.decoders.base import (
+    WindowedLinearDecoder,
+    stack_episodes,
+    standardisation,
+    training_device,
+)
 from jenkins_env.decoders.windows import (
     WINDOW_RULE,
     check_counts,
@@ -243,17 +248,6 @@ class _RawWindowMLP(nn.Module):
         return self.net(x) * self.velocity_std + self.velocity_mean
 
 
-def _normalisation(counts: np.ndarray, velocity: np.ndarray) -> dict[str, list[float]]:
-    count_std = counts.std(axis=0)
-    vel_std = velocity.std(axis=0)
-    return {
-        "count_mean": counts.mean(axis=0).tolist(),
-        "count_std": np.where(count_std > 0, count_std, 1.0).tolist(),
-        "velocity_mean": velocity.mean(axis=0).tolist(),
-        "velocity_std": np.where(vel_std > 0, vel_std, 1.0).tolist(),
-    }
-
-
 class _Windows:
     """Standardised, episode-padded counts on the device, sliced into flattened windows."""
 
@@ -295,10 +289,8 @@ def fit_mlp(
     """
     velocity = np.asarray(velocity, dtype=float)
     n_units = counts.shape[1]
-    norm = _normalisation(np.asarray(counts, dtype=float), velocity)
-    device = torch.device(config.device)
-    if device.type == "cuda" and not torch.cuda.is_available():
-        raise ValueError("--device cuda was asked for but torch sees no CUDA device; use cpu")
+    norm = standardisation(np.asarray(counts, dtype=float), velocity)
+    device = training_device(config.device)
     window = config.window_bins
     train = _Windows(counts, velocity, trial_starts, norm, device, window)
     val = _Windows(*validation, norm, device, window) if validation is not None else None
