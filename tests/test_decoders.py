@@ -148,6 +148,18 @@ def test_gru_training_is_deterministic_and_an_ensemble_is_the_mean_of_its_member
     assert a.config() == replace(TINY_GRU, epochs=1, seed=3)
 
 
+def test_a_checkpoint_whose_weights_disagree_with_its_card_is_refused(toy_decoders):
+    from jenkins_env.decoders import GRUDecoder, MLPDecoder
+
+    gru, mlp = toy_decoders["gru"], toy_decoders["mlp"]
+    for kind, decoder, hidden in (
+        (GRUDecoder, gru, 2 * gru.card["hidden"]),
+        (MLPDecoder, mlp, [2 * size for size in mlp.card["hidden"]]),
+    ):
+        with pytest.raises(CheckpointError, match="damaged: re-train it"):
+            kind({**decoder.card, "hidden": hidden}, decoder.weights())
+
+
 def test_mlp_training_is_deterministic(toy):
     counts, _, velocity, starts = toy
     a = fit_mlp(counts, velocity, starts, MLPConfig(epochs=1, seed=3))
