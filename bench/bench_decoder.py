@@ -3,8 +3,9 @@
 Latency is the median wall time of one ``step()`` (µs) on counts from the embedded
 session's test trials, resetting at each trial start. Training cost is one MLP epoch (the
 paper's batch 200) and one GRU member's epoch, in seconds per 1000 trials of that session
-(they grow linearly with trials), and one ridge / Kalman fit on the same training trials (ridge is dominated by its
-fixed-size eigendecompositions, so it is reported as is, not per 1000 trials; not in --quick).
+(they grow linearly with trials), and one ridge / Kalman fit on the same training trials
+(ridge is dominated by its fixed-size eigendecompositions, so it is reported as is, not per
+1000 trials; not in --quick).
 """
 
 from __future__ import annotations

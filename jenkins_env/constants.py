@@ -24,6 +24,10 @@ LOOKAHEAD_BINS: int = 40
 DECODER_WINDOW_BINS: int = 50
 """Bins of spiking history the paper's MLP decoder reads (1 s)."""
 
+SHIPPED_DECODERS: tuple[str, ...] = ("mlp", "ridge", "kalman", "gru")
+"""The decoder kinds shipped in ``models/decoder/`` (the keys of ``decoders.DECODERS``),
+named here so the command layer can list them without importing torch."""
+
 COUNT_CLASSES: int = 9
 """Spike-count classes of the encoder: 0, 1, ..., 7 and 8-or-more."""
 

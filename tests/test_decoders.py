@@ -431,6 +431,12 @@ def test_missing_shipped_checkpoint_says_how_to_train(monkeypatch, tmp_path):
         load_decoder("ridge")
 
 
+def test_the_shipped_names_are_the_registered_kinds():
+    from jenkins_env.constants import SHIPPED_DECODERS
+
+    assert SHIPPED_DECODERS == tuple(DECODERS)
+
+
 @pytest.mark.parametrize("name", sorted(DECODERS))
 def test_shipped_decoders_load_and_refuse_other_unit_counts(name):
     from jenkins_env.data.session import MOVEMENT_KINDS

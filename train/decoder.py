@@ -67,7 +67,7 @@ def train_decoders(
         started, started_cpu = time.perf_counter(), time.process_time()
         decoder = fit_decoder(config, train_episodes, val_episodes, progress)
         seconds, cpu_seconds = time.perf_counter() - started, time.process_time() - started_cpu
-        on_gpu = name in ("mlp", "gru") and config.device != "cpu"
+        on_gpu = getattr(config, "device", "cpu") != "cpu"  # the networks' configs have one
         metrics = {"test": evaluate_decoder(decoder, test), "val": evaluate_decoder(decoder, val)}
         decoder.card.update(
             training_data=training_data,

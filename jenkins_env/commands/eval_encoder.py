@@ -10,6 +10,7 @@ import argparse
 
 from jenkins_env.commands.output import add_json_flag
 from jenkins_env.commands.shared import add_encoder_flag, progress_wanted, run_command
+from jenkins_env.constants import SHIPPED_DECODERS
 from jenkins_env.errors import JenkinsError
 
 ERRORS = (JenkinsError, ValueError, KeyError, FileNotFoundError)
@@ -21,7 +22,7 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
     add_encoder_flag(parser)
     parser.add_argument(
         "--decoders",
-        default="mlp,ridge,kalman,gru",
+        default=",".join(SHIPPED_DECODERS),
         help="comma-separated decoders (shipped names or folders) scored per movement kind "
         "(default: %(default)s; 'none' skips)",
     )

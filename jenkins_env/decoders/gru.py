@@ -6,8 +6,8 @@ from different seeds. Where the MLP sees a fixed 300 ms window, the GRU's state 
 evidence for as long as it helps, which is what slow, continuous movement needs: its
 per-bin signal is weak against the spiking noise, and a window short enough to keep reaches
 crisp shrinks slow movement toward zero (the MLP's gain on the demo's 0.13 m/s circle is
-0.57). Its cost: the state also learns the session's slower regularities, so it lets a hold
-drift more than the MLP does (measured in the shipped card and the README).
+0.57). Its cost: after reaches unlike the session's (short and slow), its state lets the
+hold drift more than the MLP's does (measured in the README).
 
 Training (torch): whole episodes (trials) as sequences, mini-batches of ``batch_size``
 episodes padded and masked, MSE, AdamW with a one-cycle learning rate, gradients clipped
@@ -172,9 +172,9 @@ class GRUDecoder(CardDecoder):
         x = x.reshape(len(counts), self._members, h).transpose(1, 0, 2)  # (m, B, h)
         gi = x @ self._w_ih + self._b_ih
         gh = state @ self._w_hh + self._b_hh
-        reset = _sigmoid(gi[..., :h] + gh[..., :h])
-        update = _sigmoid(gi[..., h : 2 * h] + gh[..., h : 2 * h])
-        candidate = np.tanh(gi[..., 2 * h :] + reset * gh[..., 2 * h :])
+        gates = _sigmoid(gi[..., : 2 * h] + gh[..., : 2 * h])  # reset, then update
+        candidate = np.tanh(gi[..., 2 * h :] + gates[..., :h] * gh[..., 2 * h :])
+        update = gates[..., h:]
         state = (1 - update) * candidate + update * state
         velocity = np.einsum("mbh,mhk->bk", state, self._w_out) + self._b_out
         return velocity.astype(float), state
@@ -196,8 +196,7 @@ class GRUDecoder(CardDecoder):
         state = self._zero_state(len(starts))
         for t in range(int(lengths.max(initial=0))):
             live = np.flatnonzero(lengths > t)  # the episodes still running at bin t
-            velocity, next_state = self._cell(counts[starts[live] + t], state[:, live])
-            state[:, live] = next_state
+            velocity, state[:, live] = self._cell(counts[starts[live] + t], state[:, live])
             out[starts[live] + t] = velocity
         return out
 
@@ -323,10 +322,8 @@ def _train(data, n_units: int, config: GRUConfig, validation, norm, label: str, 
 
 def _score(net: _Network, validation: tuple, norm: dict, n_units: int, config: GRUConfig) -> float:
     """R² of one member (as a one-member decoder) on ``validation``."""
-    one = replace(config, members=1)
     state = {name: t.detach().cpu()[None] for name, t in net.state_dict().items()}
     card = {"n_units": n_units, "hidden": config.hidden, "members": 1, "normalisation": norm}
-    card["training"] = asdict(one)
     decoder = GRUDecoder(card, state)
     counts, velocity, starts = validation
     return r2_score(np.asarray(velocity), decoder.predict(counts, starts))

@@ -25,9 +25,10 @@ from pathlib import Path
 import numpy as np
 
 from jenkins_env.checkpoint import CARD_FILE
+from jenkins_env.constants import SHIPPED_DECODERS
 from jenkins_env.errors import JenkinsError, unknown_name
 
-BUILTIN_DECODERS = ("oracle", "random", "mlp", "ridge", "kalman", "gru", "ppo")
+BUILTIN_DECODERS = ("oracle", "random", *SHIPPED_DECODERS, "ppo")
 
 
 class DecoderFailure(JenkinsError):
@@ -239,7 +240,7 @@ def resolve_decoder(
         return PolicyController(spec, lambda seed: policies.OraclePolicy())
     if spec == "random":
         return PolicyController(spec, lambda seed: policies.RandomPolicy(action_limit, seed=seed))
-    if spec in ("mlp", "ridge", "kalman", "gru"):
+    if spec in SHIPPED_DECODERS:
         from jenkins_env.decoders import load_decoder
 
         return _from_object(load_decoder(spec, n_units=n_units), spec, action_limit)

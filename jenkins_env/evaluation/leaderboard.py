@@ -14,11 +14,12 @@ from pathlib import Path
 
 import numpy as np
 
+from jenkins_env.constants import SHIPPED_DECODERS
 from jenkins_env.errors import JenkinsError
 from jenkins_env.evaluation.runner import DEFAULT_NUM_ENVS, run_suite
 from jenkins_env.evaluation.suite import DEFAULT_SUITE, Suite, get_suite
 
-BASELINES = ("oracle", "mlp", "ridge", "kalman", "gru", "ppo", "random")
+BASELINES = ("oracle", *SHIPPED_DECODERS, "ppo", "random")
 
 COLUMNS = (
     ("success_rate", "success", "{:.0%}"),
