@@ -49,7 +49,8 @@ def load_decoder(path_or_name: str | Path = "mlp", n_units: int | None = None) -
         if not directory.is_dir():
             raise CheckpointError(
                 f"no decoder checkpoint at {directory}: give a folder written by `{TRAIN_HINT}` "
-                f"(DIR/mlp, DIR/ridge, DIR/kalman, DIR/gru) or one of the names {', '.join(DECODERS)}"
+                f"({', '.join('DIR/' + kind for kind in DECODERS)}) or one of the names "
+                f"{', '.join(DECODERS)}"
             )
         inside = [kind for kind in DECODERS if (directory / kind / CARD_FILE).is_file()]
         if not (directory / CARD_FILE).is_file() and inside:
