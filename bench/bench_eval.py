@@ -1,6 +1,6 @@
 """Closed-loop evaluation: how long a whole suite takes, serial (1 env) and vectorised.
 
-Runs ``reach-v3`` (64 episodes; 4 with ``--quick``) with the suite's default encoder for the
+Runs ``reach-v4`` (64 episodes; 4 with ``--quick``) with the suite's default encoder for the
 oracle (no decoder cost) and the shipped MLP, once with ``num_envs=1`` and once with
 ``num_envs=16``. Env steps per second are also given as a ratio to Reacher-v5 measured in
 the same run (a one-episode warm-up runs first, so imports are not

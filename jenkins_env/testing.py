@@ -3,7 +3,7 @@
 A user's whole test::
 
     def test_my_decoder_keeps_its_scores(jenkins_baseline):
-        jenkins_baseline.check(MyDecoder(), suite="quick-v3")
+        jenkins_baseline.check(MyDecoder(), suite="quick-v4")
 
 The baseline is ``baselines/<test name>.json`` next to the test file (or ``baseline=PATH``).
 The first run writes it and fails asking you to commit it; later runs fail when success rate

@@ -57,5 +57,5 @@ def test_reach_plot_is_written(tmp_path):
         True,
     )
     figure = tmp_path / "reaches.png"
-    plot_reaches([trace], get_suite("reach-v3").tasks[0], "oracle", figure, 0.02)
+    plot_reaches([trace], get_suite("reach-v4").tasks[0], "oracle", figure, 0.02)
     assert figure.stat().st_size > 5000

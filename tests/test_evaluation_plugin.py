@@ -22,7 +22,7 @@ def encoder(tiny_nwb, tmp_path_factory):
 def test_user_test_passes_on_its_baseline_and_fails_on_a_worse_decoder(pytester, encoder):
     from jenkins_env.evaluation import evaluate, get_suite
 
-    suite = get_suite("reach-v3").with_env_kwargs(encoder=str(encoder), max_episode_s=1.6)
+    suite = get_suite("reach-v4").with_env_kwargs(encoder=str(encoder), max_episode_s=1.6)
     baselines = pytester.mkdir("baselines")
     evaluate("oracle", suite=suite, episodes=2, num_envs=2).save(
         baselines / "test_decoder_keeps_its_scores.json"
@@ -32,7 +32,7 @@ def test_user_test_passes_on_its_baseline_and_fails_on_a_worse_decoder(pytester,
         test_user=textwrap.dedent(
             f"""
             from jenkins_env.evaluation.suite import get_suite
-            SUITE = get_suite("reach-v3").with_env_kwargs(encoder={str(encoder)!r}, max_episode_s=1.6)
+            SUITE = get_suite("reach-v4").with_env_kwargs(encoder={str(encoder)!r}, max_episode_s=1.6)
 
             def test_decoder_keeps_its_scores(jenkins_baseline):
                 jenkins_baseline.check("oracle", suite=SUITE, episodes=2, num_envs=2)

@@ -9,7 +9,7 @@ from jenkins_env.evaluation.report import Episode, Report
 from jenkins_env.evaluation.suite import SUITES, Suite, Task, get_suite
 
 
-def make_report(success=0.9, itr=1.5, ttt=0.6, suite="quick-v3") -> Report:
+def make_report(success=0.9, itr=1.5, ttt=0.6, suite="quick-v4") -> Report:
     definition = get_suite(suite).to_dict()
     summary = {
         "center-out": {
@@ -37,16 +37,16 @@ def test_every_shipped_suite_is_well_formed():
 
 
 def test_suite_variants_rename_themselves():
-    suite = get_suite("reach-v3")
+    suite = get_suite("reach-v4")
     assert suite.with_episodes(3).tasks[0].episodes == 3
     variant = suite.with_env_kwargs(encoder="analytic")
-    assert variant.name == "reach-v3+encoder=analytic"
+    assert variant.name == "reach-v4+encoder=analytic"
     assert variant.tasks[0].env_kwargs == {**suite.tasks[0].env_kwargs, "encoder": "analytic"}
     assert get_suite(variant) is variant
 
 
 def test_unknown_suite_lists_the_valid_ones():
-    with pytest.raises(KeyError, match="reach-v3"):
+    with pytest.raises(KeyError, match="reach-v4"):
         get_suite("reach-v9")
     with pytest.raises(ValueError, match="kind"):
         Task("x", "JenkinsReach-v0", "dance", 0, 1)
@@ -73,7 +73,7 @@ def test_compare_lists_only_what_got_worse():
 
 def test_compare_refuses_a_different_suite():
     with pytest.raises(JenkinsError, match="suite"):
-        make_report().compare(make_report(suite="full-v3"))
+        make_report().compare(make_report(suite="full-v4"))
 
 
 def test_compare_refuses_a_baseline_run_on_another_encoder():

@@ -158,7 +158,7 @@ def test_cli_scores_saves_and_compares_with_a_baseline(suite, fitted, tmp_path, 
     from jenkins_env.commands.eval_env import main
 
     baseline = tmp_path / "oracle.json"
-    args = ["--suite", "reach-v3", "--episodes", "1", "--encoder", str(fitted[0]), "--json"]
+    args = ["--suite", "reach-v4", "--episodes", "1", "--encoder", str(fitted[0]), "--json"]
     assert main(["--decoder", "oracle", *args, "--report", str(baseline)], "jenkins eval env") == 0
     first = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert first["success_rate"] == 1.0 and Report.load(baseline).decoder == "oracle"

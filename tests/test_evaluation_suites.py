@@ -31,11 +31,11 @@ def test_suites_pin_the_shipped_encoder():
 def test_changed_encoder_is_refused_unless_renamed():
     from dataclasses import replace
 
-    suite = replace(get_suite("reach-v3"), encoder_sha256="0" * 64)
+    suite = replace(get_suite("reach-v4"), encoder_sha256="0" * 64)
     with pytest.raises(JenkinsError, match="release a new suite version"):
         check_pins(suite)
     variant = suite.with_env_kwargs(encoder="analytic")
-    assert variant.name == "reach-v3+encoder=analytic"
+    assert variant.name == "reach-v4+encoder=analytic"
     check_pins(variant)
 
 

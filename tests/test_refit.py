@@ -19,7 +19,7 @@ TINY = {"rounds": 1, "episodes": 4, "seed": 3, "score_episodes": 2}
 
 @pytest.fixture(scope="module")
 def suite():
-    return get_suite("reach-v3").with_env_kwargs(encoder="analytic")
+    return get_suite("reach-v4").with_env_kwargs(encoder="analytic")
 
 
 def last_json(capsys) -> dict:
@@ -66,7 +66,7 @@ def test_refit_labels_point_at_the_goal_keep_the_speed_and_stop_on_the_goal():
 def test_calibration_seeds_never_overlap_a_scoring_seed_or_each_other():
     scoring = set().union(*(calibration.scoring_seeds(s) for s in SUITES.values()))
     assert max(scoring) < calibration.SCORING_SEED_LIMIT
-    full = SUITES["full-v3"]
+    full = SUITES["full-v4"]
     drawn = [
         calibration.refit_suite(full, seed, r, calibration.MAX_EPISODES_PER_TASK)
         for seed in (0, 1, calibration.MAX_USER_SEED)
@@ -94,7 +94,7 @@ def test_refit_checkpoint_loads_as_a_decoder_folder_and_repeats_exactly(suite, t
     from jenkins_env.commands.train_refit import main as refit_main
 
     out = tmp_path / "kalman-refit"
-    common = ["--suite", "reach-v3", "--encoder", "analytic", "--num-envs", "4", "--json"]
+    common = ["--suite", "reach-v4", "--encoder", "analytic", "--num-envs", "4", "--json"]
     args = ["--decoder", "kalman", "--rounds", "1", "--episodes", "4", "--seed", "3"]
     args += ["--score-episodes", "2", "--no-original", "--out", str(out), *common]
     assert refit_main(args, "jenkins train refit") == 0
@@ -159,7 +159,7 @@ def test_refit_command_reports_an_unfittable_decoder_as_one_json_error(tmp_path,
 def test_gain_sweep_picks_the_best_gain_on_its_own_seeds_then_scores_the_suite(capsys):
     from jenkins_env.commands.eval_env import main
 
-    args = ["--decoder", "oracle", "--suite", "reach-v3", "--encoder", "analytic"]
+    args = ["--decoder", "oracle", "--suite", "reach-v4", "--encoder", "analytic"]
     args += ["--episodes", "2", "--gain-sweep", "0.3,1", "--num-envs", "2", "--json"]
     assert main(args, "jenkins eval env") == 0
     result = last_json(capsys)
@@ -170,7 +170,7 @@ def test_gain_sweep_picks_the_best_gain_on_its_own_seeds_then_scores_the_suite(c
     assert sweep["chosen_gain"] == 1.0
     assert sweep["choice_seeds"] == {"center-out": calibration.GAIN_SEED_BASE}
     assert sweep["choice_episodes"] == {"center-out": 2}
-    assert result["suite"] == "reach-v3+encoder=analytic+gain=1.0"
+    assert result["suite"] == "reach-v4+encoder=analytic+gain=1.0"
 
 
 def test_gain_choice_prefers_itr_then_success_then_the_gain_nearest_one():

@@ -40,7 +40,7 @@ from jenkins_env.data import movements
 from jenkins_env.data.behaviour import TrialPlan, schedule, simulate_behaviour
 from jenkins_env.data.movements import BEHAVIOUR_HZ, Conditions
 
-GENERATOR_VERSION = 3
+GENERATOR_VERSION = 4
 """Bumped whenever the model changes what a seed produces (names the cached default file)."""
 
 GRID_S = 0.01
@@ -76,6 +76,12 @@ SHARED_WIDTHS_S = (0.1, 0.3, 1.0)
 VELOCITY_SCALE_M_S = 0.7
 POSITION_SCALE_M = 0.1
 """Velocity and position are divided by these before the units' weights."""
+
+VELOCITY_TUNING = (2.5, 0.75)
+"""Mean and spread of a unit's velocity weight (on velocity / ``VELOCITY_SCALE_M_S``), before
+the M1 / PMd factor. Set so that the project's ridge decodes the centre-out block's held-out
+trials at about a Wiener filter's R² on real Jenkins maze reaches (0.75); generator v3's 2.0
+gave 0.71, harder than the real data."""
 
 SATURATION_SPEED_M_S = 0.8
 """Speeds well above this drive the units less than linearly (tanh), as rates saturate."""
@@ -190,7 +196,7 @@ def unit_weights(rng: np.random.Generator, n_units: int, area: np.ndarray) -> np
     """Each unit's loading (``N_DRIVE``, n_units) on the drive; M1 (area 1) leans on velocity."""
     m1 = area == 1
     preferred = rng.uniform(0, 2 * np.pi, n_units)
-    velocity_gain = np.abs(rng.normal(2.0, 0.6, n_units)) * np.where(m1, 1.1, 0.8)
+    velocity_gain = np.abs(rng.normal(*VELOCITY_TUNING, n_units)) * np.where(m1, 1.1, 0.8)
     prep_angle = preferred + rng.normal(0.0, 0.6, n_units)
     prep_gain = rng.uniform(0.3, 0.8, n_units) * np.where(m1, 0.8, 1.3)
     w = np.empty((N_DRIVE, n_units))

@@ -170,6 +170,11 @@ class JenkinsReachEnv(gym.Env):
     The tracking task's parameters (``track_*``) are described on ``JenkinsTrack-v0``.
 
     ## Version History
+    * v0 (0.2.0, third change): the embedded session is generator v4 (units tuned more
+      strongly to velocity, so it decodes like real Jenkins: ridge R² 0.74 on held-out
+      centre-out trials against a Wiener filter's 0.75 on real maze reaches; v3 gave 0.71)
+      and every shipped model is retrained on it, the transformer encoder included, so the
+      same seed gives other spikes. Scored by the ``*-v4`` suites (``*-v3`` are retired).
     * v0 (0.2.0, second change): the simulated user's plan, look-ahead included, stays inside
       its hand's workspace; before, a hand held at the edge still planned (and the encoder
       encoded) a push it could not make, which decoders turned into movement. Scored by the

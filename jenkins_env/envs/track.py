@@ -45,6 +45,8 @@ class JenkinsTrackEnv(JenkinsReachEnv):
     | ``max_episode_s`` | float | 9.0 | truncation time (s) |
 
     ## Version History
+    * v0 (0.2.0, third change): as ``JenkinsReach-v0``, the encoder is retrained on the
+      generator v4 session; scored by ``track-v4``.
     * v0 (0.2.0, second change): as ``JenkinsReach-v0``, the user's plan stays inside its
       hand's workspace; scored by ``track-v3``.
     * v0 (0.2.0): the closed loop of ``JenkinsReach-v0`` 0.2.0 (cursor filter with exact

@@ -1,6 +1,6 @@
 """Closed-loop evaluation: score any decoder on the Jenkins envs with the metrics BCI papers report.
 
-``evaluate(decoder, suite="reach-v3") -> Report`` runs a fixed, versioned suite
+``evaluate(decoder, suite="reach-v4") -> Report`` runs a fixed, versioned suite
 (:mod:`~jenkins_env.evaluation.suite`) through the vector env and scores it
 (:mod:`~jenkins_env.evaluation.metrics`); ``Report.compare(previous)`` lists what got worse.
 The command line is ``jenkins eval env``; ``jenkins generate`` writes synthetic sessions.

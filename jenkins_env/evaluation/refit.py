@@ -3,7 +3,7 @@
 A decoder fit on recorded reaches meets, in closed loop, movements it never saw:
 corrections, holds, overshoots. ReFIT (Gilja et al. 2012, Nat. Neurosci. 15:1752)
 recalibrates it on closed-loop data labelled with an estimate of what the user intended.
-``refit(decoder, suite="reach-v3", rounds=3, episodes=100, labels="refit")`` does that:
+``refit(decoder, suite="reach-v4", rounds=3, episodes=100, labels="refit")`` does that:
 
 1. run the decoder in closed loop on ``episodes`` episodes per task of the suite, on seeds
    of their own that never overlap a scoring seed (:mod:`~jenkins_env.evaluation.calibration`;

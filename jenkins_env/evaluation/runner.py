@@ -1,6 +1,6 @@
 """Run a decoder through a suite's episodes on the vector env and score them.
 
-``evaluate(decoder, suite="reach-v3")`` runs each task's episodes in waves of ``num_envs``
+``evaluate(decoder, suite="reach-v4")`` runs each task's episodes in waves of ``num_envs``
 parallel copies of the env (``gym.make_vec(..., vectorization_mode="vector_entry_point")``):
 every wave resets its copies with the episodes' own seeds, so an episode's numbers do not
 depend on ``num_envs`` or on which wave it ran in. A decoder that raises or returns an

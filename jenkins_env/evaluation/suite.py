@@ -170,44 +170,44 @@ _REACH_OPEN_LOOP = Task(
 )
 _TRACK = Task("pursuit", "JenkinsTrack-v0", "track", 4000, 16, {**_TRACKING, **_FILTER, **_USER})
 
-SHIPPED_ENCODER_SHA256 = "51810bf5a751abf8c99371d863662fc95b229fda59d5056a90491be9aff279a7"
-"""sha256 of ``models/encoder/weights.pt``, the transformer the v3 suites are scored with."""
+SHIPPED_ENCODER_SHA256 = "059996aa46190de3d6bb9748f0cf33a790af8ea47254be241d933f2227a7b69e"
+"""sha256 of ``models/encoder/weights.pt``, the transformer the v4 suites are scored with."""
 
 SUITES: dict[str, Suite] = {
     suite.name: suite
     for suite in (
         Suite(
-            "reach-v3",
+            "reach-v4",
             "center-out reaching to 8 targets at 8 cm; exact integration, the user sees late",
             (_REACH,),
             SHIPPED_ENCODER_SHA256,
         ),
         Suite(
-            "reach-paper-v3",
+            "reach-paper-v4",
             "center-out reaching through the paper's decay filter (decay 0.95, no smoothing)",
             (_REACH_PAPER,),
             SHIPPED_ENCODER_SHA256,
         ),
         Suite(
-            "reach-openloop-v3",
+            "reach-openloop-v4",
             "center-out reaching replayed open loop (the user ignores the follower)",
             (_REACH_OPEN_LOOP,),
             SHIPPED_ENCODER_SHA256,
         ),
         Suite(
-            "track-v3",
+            "track-v4",
             "pursuit of a target moving on a circle",
             (_TRACK,),
             SHIPPED_ENCODER_SHA256,
         ),
         Suite(
-            "full-v3",
+            "full-v4",
             "every task: center-out (default and paper filter, open loop) and pursuit",
             (_REACH, _REACH_PAPER, _REACH_OPEN_LOOP, _TRACK),
             SHIPPED_ENCODER_SHA256,
         ),
         Suite(
-            "quick-v3",
+            "quick-v4",
             "a few episodes of center-out reaching and pursuit for continuous integration",
             (replace(_REACH, episodes=8), replace(_TRACK, episodes=2)),
             SHIPPED_ENCODER_SHA256,
@@ -215,10 +215,10 @@ SUITES: dict[str, Suite] = {
     )
 }
 
-DEFAULT_SUITE = "reach-v3"
+DEFAULT_SUITE = "reach-v4"
 """The suite a decoder is scored on unless another is named: center-out, the default filter."""
 
-QUICK_SUITE = "quick-v3"
+QUICK_SUITE = "quick-v4"
 """A few episodes of every kind of task, for continuous integration."""
 
 _CLOSED_LOOP_CHANGED = (
@@ -234,16 +234,22 @@ _HAND_BOUNDED = (
     "encoder no longer sees a push the leader arm cannot make, which the v2 scores decoded as "
     "movement"
 )
+_SESSION_V4 = (
+    "0.2.0 moved the embedded session to generator v4 (units tuned more strongly to "
+    "velocity, decodable like real Jenkins) and retrained every shipped model on it "
+    "(encoder sha256 51810bf5a751... -> 059996aa4619...)"
+)
 _FAMILIES = tuple(name.rsplit("-v", 1)[0] for name in SUITES)
 """The current suites' names without their version: reach, reach-paper, ..."""
 RETIRED: dict[str, tuple[str, str]] = {
-    "reach-v0": ("reach-v3", _CLOSED_LOOP_CHANGED),
-    "reach-openloop-v0": ("reach-openloop-v3", _CLOSED_LOOP_CHANGED),
-    "track-v0": ("track-v3", _CLOSED_LOOP_CHANGED),
-    "full-v0": ("full-v3", _CLOSED_LOOP_CHANGED),
-    "quick-v0": ("quick-v3", _CLOSED_LOOP_CHANGED),
-    **{f"{name}-v1": (f"{name}-v3", _ENCODER_RETRAINED) for name in _FAMILIES},
-    **{f"{name}-v2": (f"{name}-v3", _HAND_BOUNDED) for name in _FAMILIES},
+    "reach-v0": ("reach-v4", _CLOSED_LOOP_CHANGED),
+    "reach-openloop-v0": ("reach-openloop-v4", _CLOSED_LOOP_CHANGED),
+    "track-v0": ("track-v4", _CLOSED_LOOP_CHANGED),
+    "full-v0": ("full-v4", _CLOSED_LOOP_CHANGED),
+    "quick-v0": ("quick-v4", _CLOSED_LOOP_CHANGED),
+    **{f"{name}-v1": (f"{name}-v4", _ENCODER_RETRAINED) for name in _FAMILIES},
+    **{f"{name}-v2": (f"{name}-v4", _HAND_BOUNDED) for name in _FAMILIES},
+    **{f"{name}-v3": (f"{name}-v4", _SESSION_V4) for name in _FAMILIES},
 }
 """Retired suite -> (its successor, why it was retired)."""
 
