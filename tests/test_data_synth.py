@@ -96,6 +96,14 @@ def test_decodability_report_scores_each_kind(medium):
     assert 0.3 < report["test_r2_by_kind"]["centre_out"] < report["real_jenkins_r2_wiener_filter"]
 
 
+def test_default_session_decodes_like_real_jenkins_not_easier():
+    """Issue 13's realism bound on the embedded default: the project's ridge on its held-out
+    centre-out trials scores at least 0.70 and no more than a Wiener filter on real Jenkins."""
+    report = ridge_decodability(read_session(default_session_path(progress=False)))
+    centre_out = report["test_r2_by_kind"]["centre_out"]
+    assert 0.70 <= centre_out <= report["real_jenkins_r2_wiener_filter"], centre_out
+
+
 def test_every_split_holds_every_kind(medium):
     for name, part in split_session(medium).items():
         assert set(part.trials.kind) == set(MOVEMENT_KINDS), name
