@@ -80,8 +80,8 @@ POSITION_SCALE_M = 0.1
 VELOCITY_TUNING = (2.5, 0.75)
 """Mean and spread of a unit's velocity weight (on velocity / ``VELOCITY_SCALE_M_S``), before
 the M1 / PMd factor. Set so that the project's ridge decodes the centre-out block's held-out
-trials at about a Wiener filter's R² on real Jenkins maze reaches (0.75); generator v3's 2.0
-gave 0.71, harder than the real data."""
+trials at about, and not above, a Wiener filter's R² on real Jenkins maze reaches (0.74
+against 0.75); generator v3's 2.0 gave 0.71, harder than the real data."""
 
 SATURATION_SPEED_M_S = 0.8
 """Speeds well above this drive the units less than linearly (tanh), as rates saturate."""
