@@ -215,23 +215,35 @@ def test_a_fitted_decoder_refits_with_its_own_settings(toy, toy_decoders, name):
         decoder.fit([Episode(np.zeros((5, decoder.n_units + 1)), np.zeros((5, 2)))])
 
 
-def test_a_fitted_mlp_refits_its_readout_in_closed_form(toy, toy_decoders):
+READOUTS = {"mlp": {"4.weight", "4.bias"}, "gru": {"output.weight", "output.bias"}}
+
+
+@pytest.mark.parametrize("name", sorted(READOUTS))
+def test_a_fitted_network_refits_its_readout_in_closed_form(toy, toy_decoders, name):
     counts, _, _, starts = toy
     episodes = toy_episodes(toy)
-    mlp = toy_decoders["mlp"]
-    refit = mlp.fit(episodes[:15])
-    again = mlp.fit(episodes[:15])
+    decoder = toy_decoders[name]
+    refit = decoder.fit(episodes[:15])
+    again = decoder.fit(episodes[:15])
     assert all(torch.equal(refit.weights()[k], again.weights()[k]) for k in refit.weights())
-    changed = {k for k in mlp.weights() if not torch.equal(mlp.weights()[k], refit.weights()[k])}
-    assert changed == {"4.weight", "4.bias"}  # the features stay, the readout is refit
-    assert refit.card["normalisation"] == mlp.card["normalisation"]
+    weights = decoder.weights()
+    changed = {k for k in weights if not torch.equal(weights[k], refit.weights()[k])}
+    assert changed == READOUTS[name]  # the features stay, the readout is refit
+    assert refit.card["normalisation"] == decoder.card["normalisation"]
     assert refit.card["training"]["readout_refit"]["times"] == 1
-    assert refit.config() == mlp.config()  # the recipe stays
+    assert refit.config() == decoder.config()  # the recipe stays
     assert refit.fit(episodes[:15]).card["training"]["readout_refit"]["times"] == 2
     # labelled with its own outputs, the least-squares readout gives the decoder back
-    own = [Episode(e.counts, mlp.predict(e.counts)) for e in episodes]
+    own = [Episode(e.counts, decoder.predict(e.counts)) for e in episodes]
     np.testing.assert_allclose(
-        mlp.fit(own).predict(counts, starts), mlp.predict(counts, starts), atol=2e-3
+        decoder.fit(own).predict(counts, starts), decoder.predict(counts, starts), atol=2e-3
+    )
+    # and labels twice as fast give a decoder twice as fast
+    doubled = [Episode(e.counts, 2 * e.velocity) for e in own]
+    np.testing.assert_allclose(
+        decoder.fit(doubled).predict(counts, starts),
+        2 * decoder.predict(counts, starts),
+        atol=4e-3,
     )
 
 

@@ -7,7 +7,7 @@ with ``load_decoder("mlp" | "ridge" | "kalman" | "gru")`` or a trained folder wi
 
 Fit on episodes (:class:`Episode`: counts and velocity of one continuous stretch of bins):
 ``MLPConfig().fit(episodes)`` trains from scratch, ``decoder.fit(episodes)`` refits a fitted
-decoder with its own settings (the MLP: its readout), ``fit_decoder(anything, episodes)`` says clearly what cannot be
+decoder with its own settings (the MLP and the GRU: their readout), ``fit_decoder(anything, episodes)`` says clearly what cannot be
 fit (the protocol: :mod:`jenkins_env.decoders.base`).
 """
 

@@ -15,8 +15,8 @@ progress=False) -> decoder`` is :class:`Fittable` (``episodes``: a sequence of
   ``RidgeConfig().fit(episodes)``, ``KalmanConfig().fit(episodes)``, ``GRUConfig().fit(episodes)``;
 - a fitted decoder refits with the settings it was trained with (read from its card), on
   new episodes, returning a new decoder and leaving itself unchanged:
-  ``load_decoder("ridge").fit(closed_loop_episodes)`` (ridge, Kalman and the GRU refit from scratch;
-  the MLP refits its readout on its own features, ``mlp.READOUT_PENALTY``).
+  ``load_decoder("ridge").fit(closed_loop_episodes)`` (ridge and Kalman refit from scratch;
+  the MLP and the GRU refit their readout on their own features, :func:`refit_readout`).
 
 ``validation`` (episodes too) tracks the MLP and the GRU per epoch and chooses the Kalman filter's
 neural lag; ridge chooses its penalty by cross-validation over the training episodes.
@@ -25,6 +25,7 @@ neural lag; ridge chooses its penalty by cross-validation over the training epis
 
 from __future__ import annotations
 
+import copy
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from typing import Any, Protocol, runtime_checkable
@@ -276,3 +277,43 @@ def training_device(name: str):
     if device.type == "cuda" and not torch.cuda.is_available():
         raise ValueError("--device cuda was asked for but torch sees no CUDA device; use cpu")
     return device
+
+
+READOUT_PENALTY = 1e-3
+"""Ridge penalty of a refit readout, relative to the mean variance of the features.
+
+A fitted network (MLP, GRU) refits its readout only (the output layer on its own last
+features: the MLP's last hidden layer, the GRU's states), by least squares in closed form,
+as ReFIT-KF refits its observation model: deterministic, seconds, and a fit that scales with
+its labels, which the refit's speed rule relies on. Fine-tuning every weight of the MLP
+instead (2 epochs at a tenth of the learning rate) lost 4-8% of ITR on reach-v2 / reach-v3
+whatever the labels, the user's true intention included; the GRU retrained from scratch took
+over 15 CPU-minutes a round."""
+
+
+def refit_readout(features: np.ndarray, velocity: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(readout (F, 2), bias (2,))`` with ``velocity ~ features @ readout + bias`` (m/s),
+    ridge in closed form with :data:`READOUT_PENALTY`; ``features`` (N, F), ``velocity`` (N, 2)."""
+    features = np.asarray(features, dtype=float)
+    feature_mean, velocity_mean = features.mean(axis=0), velocity.mean(axis=0)
+    centred = features - feature_mean
+    gram = centred.T @ centred
+    penalty = READOUT_PENALTY * np.trace(gram) / len(gram)
+    readout = np.linalg.solve(
+        gram + penalty * np.eye(len(gram)), centred.T @ (velocity - velocity_mean)
+    )
+    return readout, velocity_mean - feature_mean @ readout
+
+
+def readout_refit_card(card: dict, n_bins: int, n_episodes: int) -> dict:
+    """A copy of ``card`` recording one more readout refit on ``n_bins`` bins of ``n_episodes``."""
+    card = copy.deepcopy(card)
+    training = card["training"]
+    previous = training.get("readout_refit", {})
+    training["readout_refit"] = {
+        "penalty": READOUT_PENALTY,
+        "times": previous.get("times", 0) + 1,
+        "features_fit_on_bins": previous.get("features_fit_on_bins", training["n_bins"]),
+    }
+    training.update(n_bins=n_bins, n_episodes=n_episodes)  # the readout's data
+    return card

@@ -30,6 +30,8 @@ from tqdm import tqdm
 from jenkins_env.constants import BIN_S
 from jenkins_env.decoders.base import (
     CardDecoder,
+    readout_refit_card,
+    refit_readout,
     stack_episodes,
     standardisation,
     training_device,
@@ -190,15 +192,45 @@ class GRUDecoder(CardDecoder):
         return velocity[0]
 
     def predict(self, counts, trial_starts=None) -> np.ndarray:
-        counts, bounds = self._batch(counts, trial_starts)
+        return self._run(*self._batch(counts, trial_starts))[0]
+
+    def _run(self, counts, bounds, keep_states: bool = False):
+        """Every episode of ``bounds`` in parallel from a zero state: velocity ``(T, 2)`` m/s
+        and, with ``keep_states``, every member's state after each bin ``(T, m * h)``."""
         starts, lengths = bounds[:-1], np.diff(bounds)
         out = np.zeros((len(counts), 2))
+        states = (
+            np.zeros((len(counts), self._members * self._hidden), np.float32)
+            if keep_states
+            else None
+        )
         state = self._zero_state(len(starts))
         for t in range(int(lengths.max(initial=0))):
             live = np.flatnonzero(lengths > t)  # the episodes still running at bin t
             velocity, state[:, live] = self._cell(counts[starts[live] + t], state[:, live])
             out[starts[live] + t] = velocity
-        return out
+            if keep_states:
+                states[starts[live] + t] = state[:, live].transpose(1, 0, 2).reshape(len(live), -1)
+        return out, states
+
+    def _refit(self, stacked, validation, progress: bool) -> GRUDecoder:
+        """This GRU with its readout (every member's output layer, on the members' states) refit
+        on ``stacked`` by :func:`base.refit_readout`; this one is unchanged. The states and the
+        least-squares fit take seconds, where training anew takes over 15 CPU-minutes."""
+        counts, velocity, starts = stacked.arrays()
+        _, states = self._run(*self._batch(counts, starts), keep_states=True)
+        readout, bias = refit_readout(states, velocity)  # (m * h, 2) on the members' mean
+        norm = self.card["normalisation"]
+        std, mean = np.asarray(norm["velocity_std"]), np.asarray(norm["velocity_mean"])
+        m, h = self._members, self._hidden
+        # The decoder averages its members, so each member's block is scaled by m.
+        weight = (readout.reshape(m, h, 2) * m / std).transpose(0, 2, 1)
+        weights = dict(self._state_dict)
+        weights["output.weight"] = torch.from_numpy(weight.astype(np.float32))
+        weights["output.bias"] = torch.from_numpy(
+            np.tile((bias - mean) / std, (m, 1)).astype(np.float32)
+        )
+        return GRUDecoder(readout_refit_card(self.card, len(velocity), len(starts) - 1), weights)
 
     def torch_module(self) -> nn.Module:
         """The stored members with their normalisation: raw counts ``(B, T, U)`` -> ``(B, T, 2)`` m/s."""

@@ -19,7 +19,6 @@ file); the decoder always runs the stored weights.
 
 from __future__ import annotations
 
-import copy
 import math
 from dataclasses import asdict, dataclass, fields, replace
 
@@ -31,6 +30,8 @@ from tqdm import tqdm
 from jenkins_env.constants import BIN_S, DECODER_WINDOW_BINS
 from jenkins_env.decoders.base import (
     WindowedLinearDecoder,
+    readout_refit_card,
+    refit_readout,
     stack_episodes,
     standardisation,
     training_device,
@@ -47,15 +48,6 @@ from jenkins_env.errors import CheckpointError
 from jenkins_env.evaluation.metrics import r2_score
 
 STORED_DTYPE = torch.float16
-
-READOUT_PENALTY = 1e-3
-"""Ridge penalty of a refit readout, relative to the mean variance of the hidden features.
-
-A fitted MLP refits its readout only (the output layer on its last hidden layer's features,
-by least squares in closed form), as ReFIT-KF refits its observation model: deterministic, a
-few seconds, and a fit that scales with its labels, which the refit's speed rule relies on.
-Fine-tuning every weight instead (2 epochs at a tenth of the learning rate) lost 4-8% of ITR
-on reach-v2 / reach-v3 whatever the labels, the user's true intention included."""
 
 
 @dataclass(frozen=True)
@@ -190,34 +182,17 @@ class MLPDecoder(WindowedLinearDecoder):
         return MLPConfig(**settings)
 
     def _refit(self, stacked, validation, progress: bool) -> MLPDecoder:
-        """This MLP with its readout refit on ``stacked`` (see ``READOUT_PENALTY``); this one
-        is unchanged. ``validation`` and ``progress`` are not needed by a closed-form fit."""
+        """This MLP with its readout refit on ``stacked`` (:func:`base.refit_readout`); this
+        one is unchanged. ``validation`` and ``progress`` are not needed by a closed-form fit."""
         counts, velocity, starts = stacked.arrays()
         first = windowed_linear(*self._batch(counts, starts), self._by_lag, self._bias)
-        features = self._features(first).astype(float)
-        feature_mean, velocity_mean = features.mean(axis=0), velocity.mean(axis=0)
-        centred = features - feature_mean
-        gram = centred.T @ centred
-        penalty = READOUT_PENALTY * np.trace(gram) / len(gram)
-        readout = np.linalg.solve(
-            gram + penalty * np.eye(len(gram)), centred.T @ (velocity - velocity_mean)
-        )
-        bias = velocity_mean - feature_mean @ readout
+        readout, bias = refit_readout(self._features(first), velocity)
         norm = self.card["normalisation"]
         std, mean = np.asarray(norm["velocity_std"]), np.asarray(norm["velocity_mean"])
         weights = dict(self._state)
         weights["4.weight"] = torch.from_numpy((readout / std).T.astype(np.float32))
         weights["4.bias"] = torch.from_numpy(((bias - mean) / std).astype(np.float32))
-        card = copy.deepcopy(self.card)
-        training = card["training"]
-        previous = training.get("readout_refit", {})
-        training["readout_refit"] = {
-            "penalty": READOUT_PENALTY,
-            "times": previous.get("times", 0) + 1,
-            "features_fit_on_bins": previous.get("features_fit_on_bins", training["n_bins"]),
-        }
-        training.update(n_bins=len(velocity), n_episodes=len(starts) - 1)  # the readout's data
-        return MLPDecoder(card, weights)
+        return MLPDecoder(readout_refit_card(self.card, len(velocity), len(starts) - 1), weights)
 
     def _features(self, first: np.ndarray) -> np.ndarray:
         """The last hidden layer's activations for the first layer's outputs ``first``."""
