@@ -13,7 +13,9 @@ leaks back toward the centre unless the user pushes against it). Writes ``metric
 Metrics, per segment and overall: ``velocity_r2_vs_leader`` and ``velocity_gain_vs_leader``
 (R² and least-squares slope of the decoded velocity on the leader's forward-kinematics
 velocity, hand space); ``velocity_r2_vs_intended`` (against the encoder's input);
-``follower_path_rmse_m`` (RMS distance of the follower from the scripted path, hand m);
+``follower_path_rmse_m`` (RMS distance of the follower from the scripted path, hand m), and
+the same over the bins where the path moves and where it rests (``..._moving_m``,
+``..._resting_m``: lag and speed show in the one, drift and jitter in the other);
 ``successes``: for centre-out (one trial per target, from a fresh reset as in the task, so
 the hand starts each at the centre), the holds at a target the follower completed (``hold_s``
 inside ``target_window_m`` while the path rests there, the success of the env and the
@@ -138,6 +140,7 @@ def run_segment(envs, controller, label: str, path, duration: float, seed: int) 
     if recording.error is not None:
         raise JenkinsError(f"the decoder failed at step {recording.error_step}: {recording.error}")
     after = recording.infos[1:]  # what each step returned
+    times = np.array([info["t"] for info in after])
     return {
         "recording": recording,
         "counts": np.array(recording.counts, dtype=float),
@@ -146,8 +149,9 @@ def run_segment(envs, controller, label: str, path, duration: float, seed: int) 
         "leader_v": np.array([info["leader_velocity"] for info in after]),
         "leader": np.array([info["leader_ee"] for info in after]),
         "follower": np.array([info["follower_ee"] for info in after]),
-        "t": np.array([info["t"] for info in after]),
-        "path": path(np.array([info["t"] for info in after])),
+        "t": times,
+        "path": path(times),
+        "path_moving": _moving(path, times),
         "success": bool(after[-1]["is_success"]),
     }
 
@@ -155,11 +159,15 @@ def run_segment(envs, controller, label: str, path, duration: float, seed: int) 
 def velocity_scores(trace: dict) -> dict:
     from jenkins_env.evaluation.metrics import r2_score, velocity_gain
 
+    error, moving = trace["follower"] - trace["path"], trace["path_moving"]
+
     return {
         "velocity_r2_vs_leader": r2_score(trace["leader_v"], trace["decoded"]),
         "velocity_gain_vs_leader": velocity_gain(trace["leader_v"], trace["decoded"]),
         "velocity_r2_vs_intended": r2_score(trace["intended"], trace["decoded"]),
-        "follower_path_rmse_m": _rms(trace["follower"] - trace["path"]),
+        "follower_path_rmse_m": _rms(error),
+        "follower_path_rmse_moving_m": _rms(error[moving]),
+        "follower_path_rmse_resting_m": _rms(error[~moving]),
     }
 
 
@@ -167,7 +175,16 @@ def join_trials(trials: list[dict]) -> dict:
     """One segment's trials end to end, times running on from trial to trial (s)."""
     joined = {"hits": [hit for trial in trials for hit in trial["hits"]]}
     offsets = np.cumsum([0.0] + [trial["t"][-1] for trial in trials[:-1]])
-    for key in ("counts", "intended", "decoded", "leader_v", "leader", "follower", "path"):
+    for key in (
+        "counts",
+        "intended",
+        "decoded",
+        "leader_v",
+        "leader",
+        "follower",
+        "path",
+        "path_moving",
+    ):
         joined[key] = np.concatenate([trial[key] for trial in trials])
     joined["t"] = np.concatenate([t["t"] + o for t, o in zip(trials, offsets, strict=True)])
     return joined
@@ -252,7 +269,7 @@ def run_demo(
         }
     every = {
         key: np.concatenate([t[key] for t in traces.values()])
-        for key in ("intended", "decoded", "leader_v", "follower", "path", "t")
+        for key in ("intended", "decoded", "leader_v", "follower", "path", "path_moving", "t")
     }
     hits_total = sum(int(s["successes"].split("/")[0]) for s in segments.values())
     count_total = sum(int(s["successes"].split("/")[1]) for s in segments.values())
@@ -383,4 +400,12 @@ def _capped(duration: float, seconds: float | None) -> float:
 
 
 def _rms(error: np.ndarray) -> float:
+    """RMS length of the rows of ``error`` (NaN when there are none)."""
+    if len(error) == 0:
+        return float("nan")
     return float(np.sqrt(np.mean(np.sum(error**2, axis=-1))))
+
+
+def _moving(path, times: np.ndarray) -> np.ndarray:
+    """Whether ``path`` moved over the bin ending at each of ``times`` (s)."""
+    return np.any(path(times) != path(times - BIN_S), axis=1)

@@ -28,6 +28,8 @@ def test_demo_writes_metrics_recording_and_figure(tmp_path, capsys):
     ):
         assert np.isfinite(metrics[key]), key
     assert metrics["seconds"] == 8 * 2.0 + 2.0 and 0 <= metrics["follower_path_rmse_m"] < 0.05
+    moving, resting = (metrics[f"follower_path_rmse_{part}_m"] for part in ("moving", "resting"))
+    assert min(moving, resting) <= metrics["follower_path_rmse_m"] <= max(moving, resting)
     assert (tmp_path / "demo.png").read_bytes()[:4] == b"\x89PNG"
 
 
