@@ -14,7 +14,8 @@ episodes padded and masked, MSE, AdamW with a one-cycle learning rate, gradients
 to norm 1. Inference is numpy with the normalisation folded into the first and last layers;
 ``predict`` steps every episode of a batch in parallel through the same cell ``step`` uses,
 from a zero state at each episode start (the window rule's counterpart: nothing crosses an
-episode's edge).
+episode's edge). A fitted GRU refits (``decoder.fit(episodes)``, ReFIT) its readout only: every
+member's output layer on the members' states, by least squares, as the MLP does.
 """
 
 from __future__ import annotations
