@@ -171,7 +171,16 @@ def velocity_scores(trace: dict) -> dict:
     }
 
 
-PER_BIN_KEYS = "counts intended decoded leader_v leader follower path path_moving".split()
+PER_BIN_KEYS = (
+    "counts",
+    "intended",
+    "decoded",
+    "leader_v",
+    "leader",
+    "follower",
+    "path",
+    "path_moving",
+)
 """The per-bin arrays of a segment's trace (one row per step)."""
 
 
