@@ -15,7 +15,8 @@ Metrics, per segment and overall: ``velocity_r2_vs_leader`` and ``velocity_gain_
 velocity, hand space); ``velocity_r2_vs_intended`` (against the encoder's input);
 ``follower_path_rmse_m`` (RMS distance of the follower from the scripted path, hand m), and
 the same over the bins where the path moves and where it rests (``..._moving_m``,
-``..._resting_m``: lag and speed show in the one, drift and jitter in the other);
+``..._resting_m``: lag and speed show in the one, drift and jitter in the other; null for a
+segment that never moves or never rests, e.g. the circle's resting);
 ``successes``: for centre-out (one trial per target, from a fresh reset as in the task, so
 the hand starts each at the centre), the holds at a target the follower completed (``hold_s``
 inside ``target_window_m`` while the path rests there, the success of the env and the
