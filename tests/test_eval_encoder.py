@@ -6,8 +6,8 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from jenkins_env.decoders.evaluate import kind_selections
-from jenkins_env.encoders.kind_fidelity import held_lookahead, velocity_fidelity
+from jenkins_env.decoders.evaluate import kind_selections, speed_selections
+from jenkins_env.encoders.velocity_fidelity import held_lookahead, velocity_fidelity
 from jenkins_env.evaluation.metrics import lagged_pairs, r2_at_best_lag, velocity_gain
 
 
@@ -56,7 +56,14 @@ def fake_test():
     rng = np.random.default_rng(2)
     lengths = rng.integers(30, 60, 12)
     starts = np.concatenate([[0], np.cumsum(lengths)])
-    velocity = np.concatenate([np.cumsum(rng.normal(size=(n, 2)), axis=0) for n in lengths])
+    # random walks scaled per trial so that the trials span the speed bands (m/s)
+    scales = np.tile([0.01, 0.04, 0.06, 0.3], 3)
+    velocity = np.concatenate(
+        [
+            s * np.cumsum(rng.normal(size=(n, 2)), axis=0)
+            for n, s in zip(lengths, scales, strict=True)
+        ]
+    )
     counts = np.column_stack(
         [velocity[:, 0].clip(0), (-velocity[:, 0]).clip(0)]
         + [velocity[:, 1].clip(0), (-velocity[:, 1]).clip(0)]
@@ -102,6 +109,14 @@ def test_faithful_spikes_score_as_recorded_ones_and_a_weak_encoder_is_flagged():
         assert row["held"]["r2"] < row["held"]["r2_best_lag"]
     assert result["kinds"]["hold"]["n_trials"] == 4
     assert len(result["kinds"]["circle"]["velocity_variance_m2_s2"]) == 2
+    # The same rows per speed band: every trial in exactly one band, each band as faithful.
+    bands = speed_selections(test.velocity, test.trial_starts)
+    assert set(result["speeds"]) == set(bands) and len(bands) > 2
+    assert sum(result["speeds"][band]["n_trials"] for band in bands) == 12
+    for band in bands:
+        row = result["decoders_by_speed"]["mlp"][band]
+        assert row["planned"]["r2_ratio"] == pytest.approx(1.0)
+        assert row["held"]["best_lag_bins"] == [2]
     assert result["acceptance"]["within_band"] and result["acceptance"]["decoders"] == ["mlp"]
 
     weak = 0.5 * test.counts + 0.5 * np.random.default_rng(3).normal(size=test.counts.shape)
@@ -112,6 +127,8 @@ def test_faithful_spikes_score_as_recorded_ones_and_a_weak_encoder_is_flagged():
     assert planned["gain"] == pytest.approx(0.5, abs=0.05) and len(planned["r2_per_stream"]) == 2
     assert not result["acceptance"]["within_band"]
     assert any("/planned" in entry for entry in result["acceptance"]["outside_band"])
+    slowest = result["decoders_by_speed"]["ridge"][min(bands)]["planned"]
+    assert slowest["r2_ratio"] < 0.9  # the weak encoder shows in the speed rows too
     json.dumps(result)  # JSON-able as the command prints it
 
 
@@ -144,6 +161,8 @@ def test_eval_encoder_command_reports_each_kind_of_the_held_out_split(tiny_nwb, 
     test_kinds = set(parts["test"].trials.kind.tolist())
     assert set(fidelity["kinds"]) == test_kinds | {"all"}
     assert fidelity["kinds"]["all"]["n_bins"] == parts["test"].n_bins
+    assert sum(band["n_bins"] for band in fidelity["speeds"].values()) == parts["test"].n_bins
+    assert set(fidelity["decoders_by_speed"][str(tmp_path / "ridge")]) == set(fidelity["speeds"])
     for name in (str(tmp_path / "ridge"), str(tmp_path / "kalman")):
         for kind in test_kinds:
             row = fidelity["decoders"][name][kind]

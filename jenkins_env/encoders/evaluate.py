@@ -7,8 +7,8 @@ compared with the recorded test spiking (LDNS statistics, per-condition PSTHs); 
 run gives the population rate per window against the data's (the stability bound is 25 %).
 The decoders (``--decoders``, default the three shipped ones) then read the test trials'
 recorded spikes, that first pass (planned look-ahead) and one more pass generated with the
-held look-ahead (the current velocity repeated), scored per movement kind
-(:mod:`jenkins_env.encoders.kind_fidelity`).
+held look-ahead (the current velocity repeated), scored per movement kind and per speed band
+(:mod:`jenkins_env.encoders.velocity_fidelity`).
 """
 
 from __future__ import annotations
@@ -19,8 +19,8 @@ import numpy as np
 from tqdm import tqdm
 
 from jenkins_env.encoders import stats
-from jenkins_env.encoders.kind_fidelity import held_lookahead, velocity_fidelity
 from jenkins_env.encoders.lookahead import lookahead_windows
+from jenkins_env.encoders.velocity_fidelity import held_lookahead, velocity_fidelity
 
 STABILITY_BOUND = 0.25
 """Largest allowed relative deviation of a window's population rate from the data's."""

@@ -1,4 +1,4 @@
-"""Velocity fidelity per movement kind: do decoders read generated spikes as they read recorded ones?
+"""Velocity fidelity per movement kind and per speed band: generated spikes read as recorded ones?
 
 For each movement kind of the held-out trials (the trials table's ``kind``; ``all`` pools
 them), each decoder is scored against the recorded hand velocity on three sets of spikes of
@@ -10,7 +10,9 @@ least-squares slope of decoded on true velocity, :func:`jenkins_env.evaluation.m
 A held look-ahead cannot lead the movement, so the held rows also give the R² at the best
 lag up to 120 ms (decoded trailing true). ``r2_ratio`` divides the generated R² (held: at
 the best lag) by the recorded one; issue 13 asks it to lie within 0.9-1.1 for MLP and ridge
-on every kind.
+on every kind. The same rows per speed band (each trial by its median moving speed, the bands
+of ``jenkins eval decoder``) say whether fidelity holds for slow movement too; they are the
+only breakdown a recording without movement kinds (a real 000070 file: kind ``unknown``) has.
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 from jenkins_env.constants import LOOKAHEAD_BINS
-from jenkins_env.decoders.evaluate import kind_selections
+from jenkins_env.decoders.evaluate import kind_selections, speed_selections
 from jenkins_env.evaluation.metrics import r2_at_best_lag, r2_score, velocity_gain
 
 MAX_LAG_S = 0.12
@@ -60,51 +62,66 @@ def _ratio(generated: float, recorded: float) -> float:
 def velocity_fidelity(
     decoders: dict, test, planned: np.ndarray, held: np.ndarray, bin_s: float
 ) -> dict:
-    """Every decoder's per-kind R² and gain on recorded, planned and held spikes of ``test``.
+    """Every decoder's R² and gain on recorded, planned and held spikes of ``test``, per
+    movement kind (``kinds``, ``decoders``) and per speed band (``speeds``, ``decoders_by_speed``).
 
     ``decoders``: name -> decoder. ``test``: the held-out session (``counts``, ``velocity``,
     ``trial_starts``, ``trials.kind``). ``planned`` / ``held``: generated counts
-    (streams, T, U) of the same bins from the planned and the held look-ahead.
+    (streams, T, U) of the same bins from the planned and the held look-ahead. The
+    acceptance judges the kinds.
     """
     max_lag_bins = round(MAX_LAG_S / bin_s)
-    selections = kind_selections(test.trials.kind, test.trial_starts)
-    kinds = {
-        kind: {
-            "n_trials": len(starts) - 1,
-            "n_bins": len(rows),
-            "velocity_variance_m2_s2": test.velocity[rows].var(axis=0).tolist(),
-        }
-        for kind, (rows, starts) in selections.items()
-    }
-    scores = {}
+    by_kind = kind_selections(test.trials.kind, test.trial_starts)
+    by_speed = speed_selections(test.velocity, test.trial_starts)
+    scores, speed_scores = {}, {}
     for name, decoder in decoders.items():
         decoded = {
             "recorded": decoder.predict(test.counts, test.trial_starts)[None],
             "planned": np.stack([decoder.predict(c, test.trial_starts) for c in planned]),
             "held": np.stack([decoder.predict(c, test.trial_starts) for c in held]),
         }
-        per_kind = {}
-        for kind, (rows, starts) in selections.items():
-            true = test.velocity[rows]
-            row = {
-                source: _scores(
-                    true, values[:, rows], starts, max_lag_bins if source == "held" else None
-                )
-                for source, values in decoded.items()
-            }
-            recorded = row["recorded"]["r2"]
-            row["planned"]["r2_ratio"] = _ratio(row["planned"]["r2"], recorded)
-            row["held"]["r2_ratio"] = _ratio(row["held"]["r2_best_lag"], recorded)
-            per_kind[kind] = row
-        scores[name] = per_kind
+        scores[name] = _group_scores(decoded, test.velocity, by_kind, max_lag_bins)
+        speed_scores[name] = _group_scores(decoded, test.velocity, by_speed, max_lag_bins)
     return {
         "max_lag_s": max_lag_bins * bin_s,
-        "kinds": kinds,
+        "kinds": _group_sizes(test.velocity, by_kind),
         "decoders": scores,
+        "speeds": _group_sizes(test.velocity, by_speed),
+        "decoders_by_speed": speed_scores,
         "acceptance": acceptance(
             {name: getattr(d, "kind", name) for name, d in decoders.items()}, scores
         ),
     }
+
+
+def _group_sizes(velocity: np.ndarray, selections: dict) -> dict:
+    """Trials, bins and velocity variance (m²/s² per axis) of each group of trials."""
+    return {
+        group: {
+            "n_trials": len(starts) - 1,
+            "n_bins": len(rows),
+            "velocity_variance_m2_s2": velocity[rows].var(axis=0).tolist(),
+        }
+        for group, (rows, starts) in selections.items()
+    }
+
+
+def _group_scores(decoded: dict, velocity: np.ndarray, selections: dict, max_lag_bins) -> dict:
+    """Per group: the recorded, planned and held scores of one decoder, and the two ratios."""
+    per_group = {}
+    for group, (rows, starts) in selections.items():
+        true = velocity[rows]
+        row = {
+            source: _scores(
+                true, values[:, rows], starts, max_lag_bins if source == "held" else None
+            )
+            for source, values in decoded.items()
+        }
+        recorded = row["recorded"]["r2"]
+        row["planned"]["r2_ratio"] = _ratio(row["planned"]["r2"], recorded)
+        row["held"]["r2_ratio"] = _ratio(row["held"]["r2_best_lag"], recorded)
+        per_group[group] = row
+    return per_group
 
 
 def acceptance(decoder_kinds: dict[str, str], scores: dict) -> dict:
