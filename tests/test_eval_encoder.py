@@ -147,16 +147,20 @@ def test_eval_encoder_command_reports_each_kind_of_the_held_out_split(tiny_nwb, 
     parts = split_session(session)
     train = parts["train"]
     encoder = AnalyticEncoder.fit(train.counts, train.velocity, train.trial_starts)
-    save_checkpoint(tmp_path / "encoder", encoder.to_checkpoint())
+    checkpoint = encoder.to_checkpoint()
+    save_checkpoint(tmp_path / "stranger", checkpoint)  # its card names no training data
+    checkpoint.card["data"] = {"fingerprint": session.fingerprint}
+    save_checkpoint(tmp_path / "encoder", checkpoint)
     episodes = session_episodes(train)
     for name, config in (("ridge", RidgeConfig()), ("kalman", KalmanConfig(lags_bins=(2,)))):
         save_checkpoint(tmp_path / name, config.fit(episodes).to_checkpoint())
     argv = ["--nwb", str(tiny_nwb), "--encoder", str(tmp_path / "encoder"), "--seconds", "30"]
     argv += ["--decoders", f"{tmp_path / 'ridge'},{tmp_path / 'kalman'}", "--json"]
-    buffer = io.StringIO()
-    with contextlib.redirect_stdout(buffer):
+    buffer, errors = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(buffer), contextlib.redirect_stderr(errors):
         main(argv)
     result = json.loads(buffer.getvalue().strip().splitlines()[-1])
+    assert result["same_data_as_training"] and "warning" not in errors.getvalue()
     fidelity = result["velocity_fidelity"]
     test_kinds = set(parts["test"].trials.kind.tolist())
     assert set(fidelity["kinds"]) == test_kinds | {"all"}
@@ -172,3 +176,12 @@ def test_eval_encoder_command_reports_each_kind_of_the_held_out_split(tiny_nwb, 
             assert row["held"]["r2_best_lag"] >= row["held"]["r2"]
     # The band judges the ridge (and MLP) kinds, not the Kalman filter.
     assert fidelity["acceptance"]["decoders"] == [str(tmp_path / "ridge")]
+
+    # An encoder fit elsewhere is scored, with a warning that its units are not these.
+    argv = ["--nwb", str(tiny_nwb), "--encoder", str(tmp_path / "stranger"), "--seconds", "30"]
+    buffer, errors = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(buffer), contextlib.redirect_stderr(errors):
+        main([*argv, "--decoders", "none", "--json"])
+    assert not json.loads(buffer.getvalue().strip().splitlines()[-1])["same_data_as_training"]
+    assert "compare different neurons" in errors.getvalue()
+    assert "jenkins train encoder --nwb" in errors.getvalue()

@@ -7,6 +7,7 @@ is 1 when the run leaves the stability bound.
 from __future__ import annotations
 
 import argparse
+import sys
 
 from jenkins_env.commands.output import add_json_flag
 from jenkins_env.commands.shared import add_encoder_flag, progress_wanted, run_command
@@ -42,10 +43,13 @@ def _evaluate(args) -> tuple[dict, int]:
     """The figures, and exit status 1 when the run leaves the stability bound."""
     from jenkins_env.data import default_session_path, read_session
     from jenkins_env.encoders import load_encoder
-    from jenkins_env.encoders.evaluate import evaluate_encoder
+    from jenkins_env.encoders.evaluate import WINDOW_S, evaluate_encoder
 
-    if not args.seconds > 0 or args.streams < 1:
-        raise ValueError("--seconds must be positive and --streams at least 1")
+    if not args.seconds >= WINDOW_S or args.streams < 1:
+        raise ValueError(
+            f"--seconds must be at least {WINDOW_S:g} (one window of the stability check) "
+            "and --streams at least 1"
+        )
     session = read_session(args.nwb or default_session_path())
     encoder = load_encoder(args.encoder, n_units=session.n_units)
     result = evaluate_encoder(
@@ -57,4 +61,12 @@ def _evaluate(args) -> tuple[dict, int]:
         seed=args.seed,
         progress=progress_wanted(args.json),
     )
+    if not result["same_data_as_training"]:
+        print(
+            f"warning: the encoder {args.encoder!r} was not trained on {session.source}: its units "
+            "are another recording's, so rates, PSTHs and correlations compare different neurons. "
+            f"Train an encoder and decoders on it (jenkins train encoder --nwb {session.source} "
+            "--out DIR, jenkins train decoder likewise) and pass them with --encoder, --decoders",
+            file=sys.stderr,
+        )
     return result, 0 if result["stability"]["within_bound"] else 1
