@@ -63,10 +63,11 @@ def _evaluate(args) -> tuple[dict, int]:
     )
     if not result["same_data_as_training"]:
         print(
-            f"warning: the encoder {args.encoder!r} was not trained on {session.source}: its units "
-            "are another recording's, so rates, PSTHs and correlations compare different neurons. "
-            f"Train an encoder and decoders on it (jenkins train encoder --nwb {session.source} "
-            "--out DIR, jenkins train decoder likewise) and pass them with --encoder, --decoders",
+            f"warning: the encoder {args.encoder!r} was trained on other data than "
+            f"{session.source}; unless that file holds the same units (e.g. spikes this encoder "
+            "generated), rates, PSTHs and correlations compare different neurons. Train an "
+            f"encoder and decoders on it (jenkins train encoder --nwb {session.source} --out DIR, "
+            "jenkins train decoder likewise) and pass them with --encoder and --decoders",
             file=sys.stderr,
         )
     return result, 0 if result["stability"]["within_bound"] else 1

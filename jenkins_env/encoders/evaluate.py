@@ -117,8 +117,8 @@ def evaluate_encoder(
     """Every stability and fidelity figure of ``encoder`` on ``session``'s test split.
 
     ``decoders``: names or folders of the decoders scored per movement kind (none: skipped).
-    ``same_data_as_training`` says whether the encoder was fit to this session: if not, its
-    units are another recording's, and the per-unit figures compare different neurons.
+    ``same_data_as_training`` says whether the encoder was fit to this session: if not, and
+    the session's units are another recording's, the per-unit figures compare different neurons.
     """
     from jenkins_env.data import split_session
     from jenkins_env.decoders import load_decoder
