@@ -151,8 +151,8 @@ def run_segment(envs, controller, label: str, path, duration: float, seed: int) 
         "leader": np.array([info["leader_ee"] for info in after]),
         "follower": np.array([info["follower_ee"] for info in after]),
         "t": times,
-        "path": path(times),
-        "path_moving": _moving(path, times),
+        "path": (points := path(times)),
+        "path_moving": np.any(points != path(times - BIN_S), axis=1),  # moved over the bin
         "success": bool(after[-1]["is_success"]),
     }
 
@@ -317,8 +317,3 @@ def _rms(error: np.ndarray) -> float:
     if len(error) == 0:
         return float("nan")
     return float(np.sqrt(np.mean(np.sum(error**2, axis=-1))))
-
-
-def _moving(path, times: np.ndarray) -> np.ndarray:
-    """Whether ``path`` moved over the bin ending at each of ``times`` (s)."""
-    return np.any(path(times) != path(times - BIN_S), axis=1)
