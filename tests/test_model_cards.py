@@ -71,3 +71,16 @@ def test_shipped_onnx_files_hold_no_machine_path():
         for node in model.graph.node:
             texts = [node.doc_string, *(prop.value for prop in node.metadata_props)]
             assert not any(MACHINE_PATH.search(text) for text in texts), (path.name, node.name)
+
+
+def test_train_encoder_defaults_are_the_shipped_recipe():
+    """``jenkins train encoder`` with no flags reproduces the shipped transformer's settings."""
+    from dataclasses import fields
+
+    from jenkins_env.train.encoder import TrainConfig
+
+    training = json.loads(model_path("encoder/card.json").read_text())["training"]
+    defaults = TrainConfig()
+    for field in fields(TrainConfig):
+        if field.name in training:
+            assert getattr(defaults, field.name) == training[field.name], field.name

@@ -53,14 +53,17 @@ MACHINE_NOTE = (
 
 @dataclass(frozen=True)
 class TrainConfig:
-    """Optimisation settings (the paper: lr 5e-4, no weight decay)."""
+    """Optimisation settings; the defaults are the shipped recipe (``models/encoder/card.json``).
+
+    The paper: lr 5e-4, no weight decay.
+    """
 
     epochs: int = 400
-    max_minutes: float = 22.0
+    max_minutes: float = 15.0
     batch_size: int = 16
     lr: float = 5e-4
     weight_decay: float = 0.0
-    sampled_fraction: float = 0.25
+    sampled_fraction: float = 0.5
     held_lookahead_fraction: float = 0.25
     free_run_bound: float = 0.2
     seed: int = 0
