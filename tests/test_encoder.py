@@ -338,3 +338,13 @@ def test_load_encoder_errors_and_fallback(tmp_path, monkeypatch):
     with pytest.warns(UserWarning, match="jenkins train encoder"):
         fallback = load_encoder("transformer")
     assert isinstance(fallback, AnalyticEncoder)
+
+
+def test_lookahead_windows_read_trial_starts_with_or_without_the_end():
+    """The last trial is filled whether or not its end is given (it once stayed uninitialised)."""
+    velocity = np.random.default_rng(0).normal(0, 0.2, (50, 2))
+    bare = lookahead_windows(velocity, np.array([0, 20]))
+    np.testing.assert_array_equal(bare, lookahead_windows(velocity, np.array([0, 20, 50])))
+    np.testing.assert_array_equal(bare[49], np.repeat(velocity[49:].astype(np.float32), 40, 0))
+    with pytest.raises(ValueError, match="trial_starts must start at 0"):
+        lookahead_windows(velocity, np.array([5, 20]))
