@@ -19,7 +19,7 @@ ERRORS = (JenkinsError, KeyError, ValueError)
 
 def build_parser(prog: str) -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
-    add_encoder_flag(parser, "transformer, analytic or a checkpoint folder")
+    add_encoder_flag(parser, "transformer, analytic, generator or a checkpoint folder")
     parser.add_argument(
         "--trajectory",
         default="center-out",

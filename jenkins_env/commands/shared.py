@@ -10,7 +10,7 @@ from jenkins_env.commands.output import emit, fail
 
 def add_encoder_flag(
     parser: argparse.ArgumentParser,
-    text: str = "transformer, analytic or a folder",
+    text: str = "transformer, analytic, generator (the default session's own model) or a folder",
     default: str = "transformer",
 ) -> None:
     """``--encoder``: the encoder a command runs, a shipped name or a checkpoint folder."""
@@ -67,7 +67,7 @@ def add_suite_flags(parser: argparse.ArgumentParser, num_envs: int) -> None:
     parser.add_argument("--suite", default=DEFAULT_SUITE, help=f"one of {', '.join(SUITES)}")
     parser.add_argument(
         "--encoder",
-        help="replace the suite's encoder (transformer | analytic | a folder); the suite is renamed",
+        help="replace the suite's encoder (transformer | analytic | generator | a folder); the suite is renamed",
     )
     parser.add_argument("--num-envs", type=int, default=num_envs, help="parallel env copies")
 

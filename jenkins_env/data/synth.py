@@ -136,13 +136,38 @@ def cells(t0: float, t1: float) -> slice:
     return slice(int(t0 / GRID_S), int(np.ceil(t1 / GRID_S)))
 
 
-def smoothed_noise(rng: np.random.Generator, n: int, width_s: float) -> np.ndarray:
-    """Unit-variance Gaussian noise smoothed by a Gaussian of sigma ``width_s`` (n cells)."""
+def noise_kernel(width_s: float) -> np.ndarray:
+    """The Gaussian of sigma ``width_s`` (out to 3 sigma, on the grid) that keeps unit variance."""
     sigma = width_s / GRID_S
     offsets = np.arange(-int(3 * sigma), int(3 * sigma) + 1)
     kernel = np.exp(-0.5 * (offsets / sigma) ** 2)
     kernel /= np.sqrt((kernel**2).sum())
-    return np.convolve(rng.standard_normal(n + len(offsets) - 1), kernel, mode="valid")
+    return kernel
+
+
+def smoothed_noise(rng: np.random.Generator, n: int, width_s: float) -> np.ndarray:
+    """Unit-variance Gaussian noise smoothed by a Gaussian of sigma ``width_s`` (n cells)."""
+    kernel = noise_kernel(width_s)
+    return np.convolve(rng.standard_normal(n + len(kernel) - 1), kernel, mode="valid")
+
+
+def kinematic_drive(velocity: np.ndarray, position: np.ndarray) -> np.ndarray:
+    """The drive's movement columns (n, 5) for led hand velocity (n, 2) m/s and position (n, 2) m:
+    velocity compressed above ``SATURATION_SPEED_M_S`` and scaled, its speed, scaled position."""
+    speed = np.linalg.norm(velocity, axis=1, keepdims=True)
+    v = velocity * (
+        SATURATION_SPEED_M_S * np.tanh(speed / SATURATION_SPEED_M_S) / np.maximum(speed, 1e-9)
+    )
+    v /= VELOCITY_SCALE_M_S
+    return np.concatenate(
+        [v, np.linalg.norm(v, axis=1, keepdims=True), position / POSITION_SCALE_M], 1
+    )
+
+
+KINEMATIC_COLUMNS = [0, 1, 2, 9, 10]
+"""Columns of ``x(t)`` that :func:`kinematic_drive` fills."""
+SHARED_COLUMNS = [11, 12, 13]
+"""Columns of ``x(t)`` holding the shared fluctuations, one per ``SHARED_WIDTHS_S``."""
 
 
 def latent_state(conditions, trials: TrialPlan, timestamps, hand, rng) -> np.ndarray:
@@ -157,16 +182,10 @@ def latent_state(conditions, trials: TrialPlan, timestamps, hand, rng) -> np.nda
     def smooth(series):
         return np.stack([np.convolve(series[:, d], kernel, mode="same") for d in range(2)], 1)
 
-    v = smooth(velocity)[ahead]
-    speed = np.linalg.norm(v, axis=1, keepdims=True)
-    v = v * (SATURATION_SPEED_M_S * np.tanh(speed / SATURATION_SPEED_M_S) / np.maximum(speed, 1e-9))
-    v /= VELOCITY_SCALE_M_S
     x = np.zeros((n_grid, N_DRIVE))
-    x[:, 0:2] = v
-    x[:, 2] = np.linalg.norm(v, axis=1)
-    x[:, 9:11] = smooth(hand)[ahead] / POSITION_SCALE_M
-    for i, width in enumerate(SHARED_WIDTHS_S):
-        x[:, 11 + i] = smoothed_noise(rng, n_grid, width)
+    x[:, KINEMATIC_COLUMNS] = kinematic_drive(smooth(velocity)[ahead], smooth(hand)[ahead])
+    for column, width in zip(SHARED_COLUMNS, SHARED_WIDTHS_S, strict=True):
+        x[:, column] = smoothed_noise(rng, n_grid, width)
     omega = 2 * np.pi * 1.5
     for k in np.flatnonzero(trials.condition >= 0):
         c = trials.condition[k]
@@ -251,6 +270,27 @@ def movement_blocks(x: np.ndarray, n_blocks: int) -> np.ndarray:
     return speed.reshape(n_blocks, per_block).max(axis=1) > MOVING_SPEED_M_S
 
 
+def rate_scale(x, weights, epoch_rates, epoch_cells, chunk: int = 20000) -> np.ndarray:
+    """Each unit's ``scale`` (U,): its mean rate over ``epoch_cells`` is then ``epoch_rates`` (Hz)."""
+    reference = np.zeros(weights.shape[1])
+    for a in range(0, len(x), chunk):
+        inside = epoch_cells[a : a + chunk]
+        reference += np.exp(x[a : a + chunk][inside] @ weights).sum(axis=0)
+    return epoch_rates * epoch_cells.sum() / reference
+
+
+def fano_excess(moving: np.ndarray) -> np.ndarray:
+    """The private count variability (Fano factor - 1) of gain blocks that move or rest."""
+    return np.where(moving, FANO_EXCESS_MOVING, FANO_EXCESS_REST)
+
+
+def block_gains(rng: np.random.Generator, expected: np.ndarray, excess) -> np.ndarray:
+    """Gamma gains of mean 1 for blocks of ``expected`` counts, so a block's count has Fano
+    ``1 + excess`` (the shape floored at ``MIN_GAIN_SHAPE`` for near-silent blocks)."""
+    shape = np.clip(expected / excess, MIN_GAIN_SHAPE, None)
+    return rng.gamma(shape, 1.0 / shape)
+
+
 def simulate_spikes(
     rng: np.random.Generator,
     x: np.ndarray,
@@ -262,14 +302,10 @@ def simulate_spikes(
 ):
     """Sorted spike times per unit: (flat times, cumulative end index per unit)."""
     n_grid, n_units = len(x), weights.shape[1]
-    reference = np.zeros(n_units)
-    for a in range(0, n_grid, chunk):
-        inside = epoch_cells[a : a + chunk]
-        reference += np.exp(x[a : a + chunk][inside] @ weights).sum(axis=0)
-    scale = epoch_rates * epoch_cells.sum() / reference
+    scale = rate_scale(x, weights, epoch_rates, epoch_cells, chunk)
     cells_per_block = int(round(GAIN_BLOCK_S / GRID_S))
     n_blocks = -(-n_grid // cells_per_block)
-    excess = np.where(movement_blocks(x, n_blocks), FANO_EXCESS_MOVING, FANO_EXCESS_REST)
+    excess = fano_excess(movement_blocks(x, n_blocks))
     units_out, times_out = [], []
     chunk -= chunk % cells_per_block
     for a in range(0, n_grid, chunk):
@@ -280,9 +316,7 @@ def simulate_spikes(
         padded = np.zeros((blocks * cells_per_block, n_units))
         padded[: len(rate)] = rate
         expected = padded.reshape(blocks, cells_per_block, n_units).sum(axis=1) * GRID_S
-        block_excess = excess[a // cells_per_block :][:blocks, None]
-        shape = np.clip(expected / block_excess, MIN_GAIN_SHAPE, None)
-        gain = rng.gamma(shape, 1.0 / shape)
+        gain = block_gains(rng, expected, excess[a // cells_per_block :][:blocks, None])
         block_gain = np.repeat(gain, cells_per_block, axis=0)
         counts = rng.poisson(rate * block_gain[: len(rate)] * GRID_S)
         cell, unit = np.nonzero(counts)
@@ -299,8 +333,24 @@ def simulate_spikes(
     return times[order], ends
 
 
-def simulate(config: SynthConfig, progress=None) -> Synthetic:
-    """Run the whole model for ``config``; ``progress`` is an optional tqdm over grid cells."""
+@dataclass(frozen=True)
+class _Drive:
+    """Everything a session's spikes are drawn from (see :func:`simulate`)."""
+
+    conditions: Conditions
+    trials: TrialPlan
+    timestamps: np.ndarray
+    hand: np.ndarray
+    cursor: np.ndarray
+    eye: np.ndarray
+    area: np.ndarray
+    epoch_rates: np.ndarray
+    weights: np.ndarray
+    x: np.ndarray
+    spike_rng: np.random.Generator
+
+
+def _simulate_drive(config: SynthConfig) -> _Drive:
     # One independent stream per part, so e.g. the units do not change with the trial count.
     streams = [np.random.default_rng(s) for s in np.random.SeedSequence(config.seed).spawn(6)]
     conditions = movements.make_conditions(streams[0])
@@ -313,22 +363,53 @@ def simulate(config: SynthConfig, progress=None) -> Synthetic:
     epoch_rates = move_epoch_rates(units_rng, config.n_units)
     weights = unit_weights(units_rng, config.n_units, area)
     x = latent_state(conditions, trials, timestamps, hand, streams[5])
+    return _Drive(
+        conditions, trials, timestamps, hand, cursor, eye, area, epoch_rates, weights, x, streams[4]
+    )
+
+
+@dataclass(frozen=True)
+class SpikingModel:
+    """How a session turns its drive ``x`` (n, ``N_DRIVE``) into rates: ``scale * exp(x @ weights)`` Hz."""
+
+    weights: np.ndarray
+    """(``N_DRIVE``, n_units) loadings."""
+    scale: np.ndarray
+    """(n_units,) rate scales."""
+
+
+def spiking_model(config: SynthConfig) -> SpikingModel:
+    """The units of the session ``config`` simulates (simulates its behaviour, not its spikes)."""
+    d = _simulate_drive(config)
+    cells = move_epoch_cells(d.trials, len(d.x))
+    return SpikingModel(d.weights, rate_scale(d.x, d.weights, d.epoch_rates, cells))
+
+
+def simulate(config: SynthConfig, progress=None) -> Synthetic:
+    """Run the whole model for ``config``; ``progress`` is an optional tqdm over grid cells."""
+    d = _simulate_drive(config)
+    trials, timestamps, x = d.trials, d.timestamps, d.x
     if progress is not None:
         progress.total = len(x)
         progress.set_description("simulating spikes")
     spike_times, spike_index = simulate_spikes(
-        streams[4], x, weights, epoch_rates, move_epoch_cells(trials, len(x)), progress=progress
+        d.spike_rng,
+        x,
+        d.weights,
+        d.epoch_rates,
+        move_epoch_cells(trials, len(x)),
+        progress=progress,
     )
     return Synthetic(
         config=config,
-        conditions=conditions,
+        conditions=d.conditions,
         trials=trials,
         timestamps=timestamps,
-        hand=hand,
-        cursor=cursor,
-        eye=eye,
+        hand=d.hand,
+        cursor=d.cursor,
+        eye=d.eye,
         spike_times=spike_times,
         spike_index=spike_index,
         mean_rates_hz=np.diff(spike_index, prepend=0) / float(timestamps[-1]),
-        unit_area=area,
+        unit_area=d.area,
     )

@@ -19,7 +19,7 @@ from jenkins_env.hw.control_table import DEFAULT_BAUDRATE
 TASKS = ("center_out", "track")
 BACKENDS = ("sim", "hardware")
 RENDER_MODES = ("rgb_array",)
-ENCODER_NAMES = ("transformer", "analytic")
+ENCODER_NAMES = ("transformer", "analytic", "generator")
 
 TRACK_DEFAULTS = {"task": "track", "max_episode_s": 9.0}
 """What ``JenkinsTrack-v0`` changes from ``JenkinsReach-v0``'s defaults."""

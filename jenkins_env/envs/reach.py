@@ -136,7 +136,7 @@ class JenkinsReachEnv(gym.Env):
 
     | Parameter | Type | Default | Description |
     |-----------|------|---------|-------------|
-    | ``encoder`` | str | ``"transformer"`` | ``"transformer"``, ``"analytic"`` or a checkpoint folder; a missing shipped transformer falls back to analytic with a warning |
+    | ``encoder`` | str | ``"transformer"`` | ``"transformer"``, ``"analytic"``, ``"generator"`` (the embedded session's own spiking model, the ground truth the others learn) or a checkpoint folder; a missing shipped transformer falls back to analytic with a warning |
     | ``intention`` | str | ``"feedback"`` | ``"feedback"`` or ``"open_loop"`` (see Description) |
     | ``backend`` | str | ``"sim"`` | ``"sim"`` (MuJoCo) or ``"hardware"`` (Dynamixel; ``follower_port`` etc.) |
     | ``render_mode`` | str | None | ``"rgb_array"``: MuJoCo offscreen (``MUJOCO_GL=egl``) |
