@@ -47,14 +47,14 @@ def test_batched_streams_equal_single_ones_and_reset_streams_restarts_one(small_
         rng = [np.random.default_rng(20 + i)]
         alone = np.stack([single.step(ahead[t, i : i + 1], rng)[0] for t in range(40)])
         np.testing.assert_array_equal(out[:, i], alone)
-    batched.reset_streams([1])
+    batched.reset_streams([1])  # stream 1 restarts out of step with the others' gain blocks
     fresh = _encoder(small_model)
     fresh.reset(1)
     rngs = [np.random.default_rng(7 + i) for i in range(3)]
-    after = batched.step(ahead[0], rngs)
-    np.testing.assert_array_equal(
-        after[1], fresh.step(ahead[0, 1:2], [np.random.default_rng(8)])[0]
-    )
+    rng = [np.random.default_rng(8)]
+    for t in range(12):
+        after = batched.step(ahead[t], rngs)
+        np.testing.assert_array_equal(after[1], fresh.step(ahead[t, 1:2], rng)[0])
 
 
 def test_counts_are_overdispersed_at_rest_as_in_the_session(small_model):

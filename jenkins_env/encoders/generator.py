@@ -79,17 +79,18 @@ class GeneratorEncoder(Encoder):
                 out[:, cell, i] = noise[:, cell : cell + len(kernel)] @ kernel
         return out
 
-    def _cell_rates(self, lookahead, shared, first_bin: int, n_bins: int):
-        """Rates (streams, n_bins * cells, U) Hz of look-ahead bins ``first_bin`` on, with the
-        shared fluctuations ``shared`` (streams, 1 or cells, 3), and each cell's led speed (m/s,
-        compressed as the drive sees it)."""
+    def _cell_rates(self, lookahead, position, shared, first_bin: int, n_bins: int):
+        """Rates (streams, n_bins * cells, U) Hz of look-ahead bins ``first_bin`` on, for hands
+        at ``position`` (streams, 2) m when the look-ahead starts and shared fluctuations
+        ``shared`` (streams, 1 or cells, 3); and each cell's led speed (m/s, compressed as the
+        drive sees it)."""
         ahead_s = (first_bin + np.arange(n_bins))[:, None] * BIN_S + LEAD_TIMES_S
         ahead_s = ahead_s.ravel()
         rows = np.minimum((ahead_s // BIN_S).astype(int), LOOKAHEAD_BINS - 1)
         travelled = np.cumsum(lookahead, axis=1) * BIN_S - lookahead * BIN_S  # to each row's start
         velocity = lookahead[:, rows]
         position = (
-            self._position[:, None]
+            position[:, None]
             + travelled[:, rows]
             + (ahead_s - rows * BIN_S)[None, :, None] * velocity
         )
@@ -106,13 +107,15 @@ class GeneratorEncoder(Encoder):
     def _class_probs(self, prev_counts, lookahead) -> np.ndarray:
         lookahead = lookahead.astype(np.float64)
         shared = self._shared()
-        rates, _ = self._cell_rates(lookahead, shared, 0, 1)
+        rates, _ = self._cell_rates(lookahead, self._position, shared, 0, 1)
         mean = self._gain * rates.sum(axis=1) * synth.GRID_S
         # The next block's gain is drawn from what is planned for it now (see the module doc).
         starting = (self._bin + 1) % BLOCK_BINS == 0
         if starting.any():
             held = shared[starting, -1:]
-            block, speed = self._cell_rates(lookahead[starting], held, 1, BLOCK_BINS)
+            block, speed = self._cell_rates(
+                lookahead[starting], self._position[starting], held, 1, BLOCK_BINS
+            )
             self._next_expected[starting] = block.sum(axis=1) * synth.GRID_S
             self._next_moving[starting] = speed.max(axis=1) > synth.MOVING_SPEED_M_S
         # Trials replayed end to end (``jenkins eval encoder``) skip the moves between them, so
