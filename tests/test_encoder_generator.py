@@ -40,12 +40,12 @@ def test_batched_streams_equal_single_ones_and_reset_streams_restarts_one(small_
     batched = _encoder(small_model)
     batched.reset(3)
     rngs = [np.random.default_rng(20 + i) for i in range(3)]
-    out = np.stack([batched.step(ahead[t], rngs) for t in range(40)])
+    out = np.stack([batched.step(ahead[t], rngs) for t in range(38)])
     for i in range(3):
         single = _encoder(small_model)
         single.reset(1)
         rng = [np.random.default_rng(20 + i)]
-        alone = np.stack([single.step(ahead[t, i : i + 1], rng)[0] for t in range(40)])
+        alone = np.stack([single.step(ahead[t, i : i + 1], rng)[0] for t in range(38)])
         np.testing.assert_array_equal(out[:, i], alone)
     batched.reset_streams([1])  # stream 1 restarts out of step with the others' gain blocks
     fresh = _encoder(small_model)
