@@ -99,3 +99,24 @@ def test_the_generator_has_the_default_sessions_units_only():
 
     with pytest.raises(CheckpointError, match="default session's 192 units"):
         load_encoder("generator", n_units=96)
+
+
+def test_the_env_runs_on_the_generator_and_repeats_a_seed():
+    import gymnasium as gym
+    from gymnasium.utils.env_checker import check_env
+
+    import jenkins_env  # noqa: F401  (registers the env ids)
+
+    env = gym.make("JenkinsReach-v0", encoder="generator")
+    check_env(env.unwrapped, skip_render_check=True)
+    runs = []
+    for _ in range(2):
+        obs, _ = env.reset(seed=11)
+        spikes = [obs]
+        for _ in range(30):
+            obs, *_ = env.step(np.array([0.1, -0.05], dtype=np.float32))
+            spikes.append(obs)
+        runs.append(np.stack(spikes))
+    np.testing.assert_array_equal(runs[0], runs[1])
+    assert runs[0].sum() > 0
+    env.close()
