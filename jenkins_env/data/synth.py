@@ -338,11 +338,8 @@ class _Drive:
     """Everything a session's spikes are drawn from (see :func:`simulate`)."""
 
     conditions: Conditions
-    trials: TrialPlan
-    timestamps: np.ndarray
-    hand: np.ndarray
-    cursor: np.ndarray
-    eye: np.ndarray
+    behaviour: tuple
+    """``simulate_behaviour``'s (trials, timestamps, hand, cursor, eye)."""
     area: np.ndarray
     epoch_rates: np.ndarray
     weights: np.ndarray
@@ -355,17 +352,14 @@ def _simulate_drive(config: SynthConfig) -> _Drive:
     streams = [np.random.default_rng(s) for s in np.random.SeedSequence(config.seed).spawn(6)]
     conditions = movements.make_conditions(streams[0])
     kinds = schedule(streams[1], config.n_trials)
-    trials, timestamps, hand, cursor, eye = simulate_behaviour(
-        conditions, kinds, streams[2], streams[1]
-    )
+    behaviour = simulate_behaviour(conditions, kinds, streams[2], streams[1])
+    trials, timestamps, hand = behaviour[:3]
     area = (np.arange(config.n_units) >= config.n_units // 2).astype(int)
     units_rng = streams[3]
     epoch_rates = move_epoch_rates(units_rng, config.n_units)
     weights = unit_weights(units_rng, config.n_units, area)
     x = latent_state(conditions, trials, timestamps, hand, streams[5])
-    return _Drive(
-        conditions, trials, timestamps, hand, cursor, eye, area, epoch_rates, weights, x, streams[4]
-    )
+    return _Drive(conditions, behaviour, area, epoch_rates, weights, x, streams[4])
 
 
 @dataclass(frozen=True)
@@ -381,14 +375,15 @@ class SpikingModel:
 def spiking_model(config: SynthConfig) -> SpikingModel:
     """The units of the session ``config`` simulates (simulates its behaviour, not its spikes)."""
     d = _simulate_drive(config)
-    cells = move_epoch_cells(d.trials, len(d.x))
+    cells = move_epoch_cells(d.behaviour[0], len(d.x))
     return SpikingModel(d.weights, rate_scale(d.x, d.weights, d.epoch_rates, cells))
 
 
 def simulate(config: SynthConfig, progress=None) -> Synthetic:
     """Run the whole model for ``config``; ``progress`` is an optional tqdm over grid cells."""
     d = _simulate_drive(config)
-    trials, timestamps, x = d.trials, d.timestamps, d.x
+    trials, timestamps, hand, cursor, eye = d.behaviour
+    x = d.x
     if progress is not None:
         progress.total = len(x)
         progress.set_description("simulating spikes")
@@ -405,9 +400,9 @@ def simulate(config: SynthConfig, progress=None) -> Synthetic:
         conditions=d.conditions,
         trials=trials,
         timestamps=timestamps,
-        hand=d.hand,
-        cursor=d.cursor,
-        eye=d.eye,
+        hand=hand,
+        cursor=cursor,
+        eye=eye,
         spike_times=spike_times,
         spike_index=spike_index,
         mean_rates_hz=np.diff(spike_index, prepend=0) / float(timestamps[-1]),
