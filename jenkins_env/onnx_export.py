@@ -188,8 +188,8 @@ def export_pair(encoder, decoder, out: Path) -> dict:
     encoder = load_encoder(name)
     if not isinstance(encoder, TransformerEncoder):
         raise JenkinsError(
-            f"{name!r} gave a {encoder.card['kind']} model; only the transformer "
-            "exports (train one with `jenkins train encoder`)"
+            f"{name!r} is an {encoder.card['kind']} model; only the transformer "
+            "exports (the shipped one is `transformer`; train another with `jenkins train encoder`)"
         )
     name = decoder
     decoder = load_decoder(name)
