@@ -21,6 +21,7 @@ Differences from the session's simulation, all small:
 
 from __future__ import annotations
 
+import copy
 import functools
 
 import numpy as np
@@ -52,7 +53,7 @@ class GeneratorEncoder(Encoder):
     def default_session(cls) -> GeneratorEncoder:
         """The model of the embedded default session (its units; ~7 s the first time)."""
         model, card = _default_session_model()
-        return cls(model, card)
+        return cls(model, copy.deepcopy(card))  # each encoder its own card; the model is read-only
 
     def _reset_all(self, n_streams: int) -> None:
         self._position = np.zeros((n_streams, 2))
