@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 
-from jenkins_env.evaluation.leaderboard import markdown_table, plot_reaches
+from jenkins_env.evaluation.leaderboard import markdown_table, plot_reaches, regenerate_command
 from jenkins_env.evaluation.nwb_export import EpisodeTrace
 from jenkins_env.evaluation.suite import get_suite
 
@@ -59,3 +59,14 @@ def test_reach_plot_is_written(tmp_path):
     figure = tmp_path / "reaches.png"
     plot_reaches([trace], get_suite("reach-v4").tasks[0], "oracle", figure, 0.02)
     assert figure.stat().st_size > 5000
+
+
+def test_the_regenerate_line_turns_a_variant_back_into_its_flags():
+    variant = get_suite("full-v4").with_env_kwargs(encoder="generator")
+    assert regenerate_command(variant.name, "docs/lb") == (
+        "OMP_NUM_THREADS=1 jenkins eval env --leaderboard --suite full-v4 --encoder generator "
+        "--out docs/lb"
+    )
+    assert regenerate_command("quick-v4", "lb", 4).endswith(
+        "--suite quick-v4 --out lb --episodes 4"
+    )

@@ -112,6 +112,15 @@ def plot_reaches(traces, task, title: str, path: Path, radius_m: float) -> None:
     plt.close(figure)
 
 
+def regenerate_command(suite_name: str, out, episodes: int | None = None) -> str:
+    """The ``jenkins eval env`` line that rebuilds a leaderboard: a suite variant's ``+key=value``
+    suffixes (:meth:`Suite.with_env_kwargs`) become the flags that made them (``--encoder``)."""
+    base, *overrides = suite_name.split("+")
+    flags = "".join(f" --{key} {value}" for key, value in (o.split("=", 1) for o in overrides))
+    command = f"OMP_NUM_THREADS=1 jenkins eval env --leaderboard --suite {base}{flags} --out {out}"
+    return command if episodes is None else f"{command} --episodes {episodes}"
+
+
 def run_leaderboard(
     out,
     *,
@@ -153,9 +162,7 @@ def run_leaderboard(
         figure = out / f"reaches_{name}.png"
         plot_reaches(traces, first, title, figure, radius)
         files.append(str(figure))
-    command = f"OMP_NUM_THREADS=1 jenkins eval env --leaderboard --suite {suite.name} --out {out}"
-    if episodes is not None:
-        command += f" --episodes {episodes}"
+    command = regenerate_command(suite.name, out, episodes)
     table = markdown_table(rows, [t.name for t in suite.tasks])
     episodes_note = ", ".join(f"{t.name}: {t.episodes} episodes" for t in suite.tasks)
     ran_on = ", ".join(f"{task}: `{kind}`" for task, kind in encoders.items())
