@@ -9,6 +9,7 @@ A baseline whose model is not shipped gets a row saying so instead of numbers.
 from __future__ import annotations
 
 import math
+import textwrap
 import time
 from pathlib import Path
 
@@ -154,11 +155,13 @@ def run_leaderboard(
         encoders.update(report.encoders)
         files.append(str(report.save(out / f"{name}.json")))
         headline = report.summary[first.name]
-        title = f"{name}\n{suite.name} / {first.name}: " + (
+        score = (
             f"{headline['success_rate']:.0%} success, {headline['itr_bits_per_s']:.2f} bits/s"
             if first.kind == "reach"
             else f"{100 * headline['tracking_error_m']:.1f} cm error"
         )
+        # A variant's longer name (full-v4+encoder=...) would run off the figure.
+        title = f"{name}\n" + textwrap.fill(f"{suite.name} / {first.name}: {score}", 55)
         figure = out / f"reaches_{name}.png"
         plot_reaches(traces, first, title, figure, radius)
         files.append(str(figure))
