@@ -21,6 +21,8 @@ from bench.timing import StageTimer, cores_available, cpu_seconds, repeated, row
 
 COMPONENTS = ("encoder", "ik", "physics")
 VECTOR_SIZES = (16, 64)
+SINGLE_ENCODERS = ("transformer", "analytic", "generator")
+"""The encoders a single env is timed with (``generator``: the session's own model)."""
 
 
 def _instrument(encoder, loops) -> StageTimer:
@@ -107,7 +109,7 @@ def run(ctx) -> dict:
     results = {"cores_available": cores_available()}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # a missing transformer falls back to analytic
-        for encoder in ("transformer", "analytic"):
+        for encoder in SINGLE_ENCODERS:
             results[f"single_{encoder}"] = bench_single(encoder, single_steps, ctx)
         for num_envs in VECTOR_SIZES[-1:] if ctx.quick else VECTOR_SIZES:
             results[f"vector{num_envs}_transformer"] = bench_vector(
@@ -124,7 +126,7 @@ def run(ctx) -> dict:
             results[f"single_{encoder}"]["ratio_to_reacher"],
             **_split(results[f"single_{encoder}"]),
         )
-        for encoder in ("transformer", "analytic")
+        for encoder in SINGLE_ENCODERS
     ]
     one = results[f"vector{VECTOR_SIZES[-1]}_transformer"]
     spread = results[f"vector{VECTOR_SIZES[-1]}_transformer_workers"]
