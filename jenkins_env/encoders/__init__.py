@@ -81,7 +81,7 @@ def load_encoder(path_or_name: str | Path = "transformer", n_units: int | None =
     folder = Path(name)
     if not folder.exists():
         raise CheckpointError(
-            f"no encoder {name!r}: not a valid name ({', '.join(sorted([*SHIPPED, GENERATOR]))}) and no such "
-            f"folder. Train one with `{TRAIN_HINT}`."
+            f"no encoder {name!r}: not a valid name ({', '.join(sorted([*SHIPPED, GENERATOR]))}) "
+            f"and no such folder. Train one with `{TRAIN_HINT}`."
         )
     return _from_folder(folder, n_units)

@@ -131,18 +131,20 @@ class GeneratorEncoder(Encoder):
 
     def _sample(self, probs, rngs) -> np.ndarray:
         counts = sample_class_major(probs, rngs)
-        for i, rng in enumerate(rngs):
+        for noise in self._noise:  # one bin on: every stream's noise moves by its cells
+            noise[:, :-CELLS_PER_BIN] = noise[:, CELLS_PER_BIN:]
+        self._bin += 1
+        starting = self._bin % BLOCK_BINS == 0
+        for i, rng in enumerate(rngs):  # each stream draws from its own generator
             for noise in self._noise:
                 if self._noise_ready[i]:
-                    noise[i] = np.roll(noise[i], -CELLS_PER_BIN)
                     noise[i, -CELLS_PER_BIN:] = rng.standard_normal(CELLS_PER_BIN)
                 else:
                     noise[i] = rng.standard_normal(noise.shape[1])
-            self._noise_ready[i] = True
-            self._bin[i] += 1
-            if self._bin[i] % BLOCK_BINS == 0:
+            if starting[i]:
                 excess = synth.fano_excess(self._next_moving[i])
                 self._gain[i] = synth.block_gains(rng, self._next_expected[i], excess)
+        self._noise_ready[:] = True
         return counts
 
 

@@ -15,7 +15,6 @@ def lookahead_windows(velocity, trial_starts=None, bins: int = LOOKAHEAD_BINS) -
     with or without the total length last, as :func:`~jenkins_env.decoders.windows.trial_bounds`
     reads them) the last velocity is held.
     """
-
     velocity = np.asarray(velocity, dtype=np.float32)
     if velocity.ndim != 2 or velocity.shape[1] != 2:
         raise ValueError(f"velocity must have shape (T, 2) m/s, got {velocity.shape}")
