@@ -215,6 +215,7 @@ def run_demo(
     decay: float | None = None,
     smoothing_s: float | None = None,
     intention: str = "feedback",
+    repeats: int = 1,
     progress: bool = False,
 ) -> dict:
     """Run every path of ``trajectory`` (each capped at ``seconds``) and write the demo's files.
@@ -222,9 +223,13 @@ def run_demo(
     ``trajectory``: center-out, circle, all (both) or a CSV file of ``t, x, y`` rows;
     ``encoder``, ``decoder``: names or folders; ``seed``: the first segment's episode seed;
     ``decay``, ``smoothing_s``: the cursor filter (default: the env's); ``intention``:
-    ``feedback`` or ``open_loop``. Writes ``metrics.json``, ``demo.rrd`` and ``demo.png``
-    into ``out``; returns the metrics.
+    ``feedback`` or ``open_loop``; ``repeats``: how many times to run the paths, each on
+    fresh seeds (the metrics, figure and recording are the first run's; ``repeats`` in the
+    result gives each metric's mean, sd and values over the runs). Writes ``metrics.json``,
+    ``demo.rrd`` and ``demo.png`` into ``out``; returns the metrics.
     """
+    if not isinstance(repeats, int) or repeats < 1:
+        raise ValueError(f"repeats must be a positive int, got {repeats!r}")
     import gymnasium as gym
     from tqdm import tqdm
 
@@ -246,51 +251,49 @@ def run_demo(
     config = envs.unwrapped.config
     runs = trajectories(trajectory, config)
     log = RerunLog(out / "demo.rrd", application_id="jenkins_demo")
-    segments, traces = {}, {}
+    runs_traces = [{} for _ in range(repeats)]
     try:
         controller = resolve_decoder(
             decoder, n_units=envs.unwrapped.n_units, action_limit=config.action_limit
         )
-        for k, (label, path, duration) in enumerate(
-            tqdm(runs, desc="demo", unit="path", disable=not progress, file=sys.stderr)
+        schedule = [(r, k, run) for r in range(repeats) for k, run in enumerate(runs)]
+        for r, k, (label, path, duration) in tqdm(
+            schedule, desc="demo", unit="path", disable=not progress, file=sys.stderr
         ):
-            trace = run_segment(envs, controller, label, path, _capped(duration, seconds), seed + k)
+            episode_seed = seed + r * len(runs) + k  # every run on seeds of its own
+            trace = run_segment(
+                envs, controller, label, path, _capped(duration, seconds), episode_seed
+            )
             if label == "center-out":
                 trace["hits"] = reach_successes(path, trace["follower"], trace["t"], config)
             else:
                 trace["hits"] = [trace["success"]]
-            log_to_rerun(log, trace)
-            traces.setdefault(label, []).append(trace)
+            if r == 0:
+                log_to_rerun(log, trace)
+            runs_traces[r].setdefault(label, []).append(trace)
     finally:
         log.close()
         envs.close()
-    traces = {label: join_trials(trials) for label, trials in traces.items()}
-    for label, trace in traces.items():
-        hits = trace["hits"]
-        segments[label] = {
-            "seconds": len(trace["t"]) * BIN_S,
-            **velocity_scores(trace),
-            "success_rate": float(np.mean(hits)) if hits else float("nan"),
-            "successes": f"{sum(hits)}/{len(hits)}",
-        }
-    every = {
-        key: np.concatenate([t[key] for t in traces.values()])
-        for key in ("intended", "decoded", "leader_v", "follower", "path", "path_moving", "t")
-    }
-    hits_total = sum(int(s["successes"].split("/")[0]) for s in segments.values())
-    count_total = sum(int(s["successes"].split("/")[1]) for s in segments.values())
+    traces = {label: join_trials(trials) for label, trials in runs_traces[0].items()}
     encoder_card = envs.unwrapped.encoder.card
     result = {
         "trajectory": trajectory,
         "encoder": encoder_card.get("kind", encoder),
         "decoder": decoder,
         "env": {key: getattr(config, key) for key in _SETTINGS},
-        "seconds": len(every["t"]) * BIN_S,
-        **velocity_scores(every),
-        "success_rate": hits_total / count_total if count_total else float("nan"),
-        "successes": f"{hits_total}/{count_total}",
-        "segments": segments,
+        **score_run(traces),
     }
+    if repeats > 1:
+        scored = [result] + [
+            score_run({label: join_trials(trials) for label, trials in run.items()})
+            for run in runs_traces[1:]
+        ]
+        result["repeats"] = {
+            "n": repeats,
+            "first_seeds": [seed + r * len(runs) for r in range(repeats)],
+            **spread(scored),
+            "segments": {label: spread([s["segments"][label] for s in scored]) for label in traces},
+        }
     figure_path = out / "demo.png"
     plot_demo(traces, config, figure_path, result)
     result["wall_s"] = time.perf_counter() - started
@@ -306,6 +309,56 @@ def run_demo(
 
 
 _SETTINGS = ("intention", "decay", "smoothing_s", "gain", "visual_delay_s", "correction_s")
+
+
+def score_run(traces: dict) -> dict:
+    """The metrics of one run of the paths (``traces``: label -> joined trace), overall and per segment."""
+    segments = {}
+    for label, trace in traces.items():
+        hits = trace["hits"]
+        segments[label] = {
+            "seconds": len(trace["t"]) * BIN_S,
+            **velocity_scores(trace),
+            "success_rate": float(np.mean(hits)) if hits else float("nan"),
+            "successes": f"{sum(hits)}/{len(hits)}",
+        }
+    every = {
+        key: np.concatenate([t[key] for t in traces.values()])
+        for key in ("intended", "decoded", "leader_v", "follower", "path", "path_moving", "t")
+    }
+    hits = [hit for trace in traces.values() for hit in trace["hits"]]
+    return {
+        "seconds": len(every["t"]) * BIN_S,
+        **velocity_scores(every),
+        "success_rate": float(np.mean(hits)) if hits else float("nan"),
+        "successes": f"{sum(hits)}/{len(hits)}",
+        "segments": segments,
+    }
+
+
+SPREAD_KEYS = (
+    "velocity_r2_vs_leader",
+    "velocity_gain_vs_leader",
+    "follower_path_rmse_m",
+    "follower_path_rmse_moving_m",
+    "follower_path_rmse_resting_m",
+    "success_rate",
+)
+"""The metrics whose spread over repeated runs ``--repeats`` reports."""
+
+
+def spread(scores: list[dict]) -> dict:
+    """Mean, sample sd and values of each of :data:`SPREAD_KEYS` over ``scores`` (one dict a run)."""
+    out = {}
+    for key in SPREAD_KEYS:
+        values = np.array([s[key] for s in scores], dtype=float)
+        finite = values[np.isfinite(values)]
+        out[key] = {
+            "mean": float(finite.mean()) if len(finite) else float("nan"),
+            "sd": float(finite.std(ddof=1)) if len(finite) > 1 else float("nan"),
+            "values": values.tolist(),
+        }
+    return out
 
 
 def _capped(duration: float, seconds: float | None) -> float:

@@ -49,3 +49,21 @@ def test_demo_follows_a_csv_path_and_rejects_bad_files(tmp_path, capsys):
     assert code == 1 and "metres, not centimetres" in result["error"]
     code, result = _run(["--trajectory", "spiral"], capsys)
     assert code == 1 and "center-out, circle, all or a CSV" in result["error"]
+
+
+def test_demo_repeats_report_the_spread_over_fresh_seeds(tmp_path, capsys):
+    code, result = _run(
+        ["--out", str(tmp_path), "--trajectory", "circle", "--seconds", "3", "--repeats", "3"],
+        capsys,
+    )
+    assert code == 0, result
+    repeats = result["repeats"]
+    assert repeats["n"] == 3 and repeats["first_seeds"] == [0, 1, 2]  # one path: a seed a run
+    r2 = repeats["segments"]["circle"]["velocity_r2_vs_leader"]
+    assert r2["values"][0] == result["velocity_r2_vs_leader"]  # the figure's run comes first
+    assert len(set(r2["values"])) == 3  # every run on spikes of its own
+    assert r2["mean"] == np.mean(r2["values"]) and r2["sd"] > 0
+    assert repeats["velocity_r2_vs_leader"]["values"] == r2["values"]  # one segment: the same
+
+    code, result = _run(["--out", str(tmp_path / "bad"), "--repeats", "0"], capsys)
+    assert code == 1 and "--repeats" in result["error"]

@@ -47,6 +47,13 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
         help="feedback: the user steers the follower along the path (default); "
         "open_loop: the hand replays the path as it is",
     )
+    parser.add_argument(
+        "--repeats",
+        type=int,
+        default=1,
+        help="run the paths this many times on fresh seeds and report each metric's mean and "
+        "sd over the runs (one run's R² swings by a few hundredths; default: 1)",
+    )
     add_json_flag(parser)
     return parser
 
@@ -58,6 +65,8 @@ def main(argv: list[str], prog: str = "jenkins demo") -> int:
 def _demo(args) -> dict:
     if args.seconds is not None and not args.seconds > 0:
         raise ValueError(f"--seconds must be positive, got {args.seconds}")
+    if args.repeats < 1:
+        raise ValueError(f"--repeats must be at least 1, got {args.repeats}")
     from jenkins_env.demo import run_demo
 
     return run_demo(
@@ -70,5 +79,6 @@ def _demo(args) -> dict:
         decay=args.decay,
         smoothing_s=args.smoothing,
         intention=args.intention,
+        repeats=args.repeats,
         progress=progress_wanted(args.json),
     )
