@@ -59,7 +59,7 @@ def toy():
 def toy_decoders(toy):
     counts, position, velocity, starts = toy
     return {
-        "mlp": fit_mlp(counts, velocity, starts, MLPConfig(epochs=2, lr=1e-3)),
+        "mlp": fit_mlp(counts, velocity, starts, MLPConfig(epochs=2, lr=1e-3, window_bins=15)),
         "ridge": fit_ridge(counts, velocity, starts),
         "kalman": fit_kalman(counts, velocity, starts, KalmanConfig(lags_bins=(2,))),
         "gru": fit_gru(counts, velocity, starts, TINY_GRU),
@@ -480,3 +480,44 @@ def test_eval_decoder_rescores_a_shipped_card_on_the_embedded_session():
     assert scored["same_data_as_training"] is True
     assert scored["r2"] == pytest.approx(card["metrics"]["test"]["r2"], abs=1e-9)
     assert scored["nwb"] == card["training_data"]["file"]
+
+
+def test_temporal_filters_run_as_the_network_they_trained_as(toy):
+    """Stored as filters and a first layer on their outputs; the numpy decoder unfolds them over
+    the window, the torch module (and so the ONNX export) applies them as trained."""
+    counts, _, velocity, starts = toy
+    config = MLPConfig(epochs=1, hidden=(16, 8), members=2, window_bins=9, temporal_filters=3)
+    decoder = fit_mlp(counts, velocity, starts, config)
+    weights = decoder.weights()
+    assert weights["0.filters"].shape == (6, 9)  # two members' three filters
+    assert weights["0.weight"].shape == (32, 6 * counts.shape[1])
+    windows = np.stack([counts[t - 9 : t] for t in range(9, 60)]).astype(np.float32)
+    module = decoder.torch_module().eval()
+    with torch.no_grad():
+        by_torch = module(torch.from_numpy(windows)).numpy()
+    by_numpy = np.stack([decoder.predict(w, [0])[-1] for w in windows])
+    np.testing.assert_allclose(by_numpy, by_torch, atol=1e-4)
+    with pytest.raises(ValueError, match="temporal_filters"):
+        MLPConfig(window_bins=3, temporal_filters=4)
+
+
+def test_a_distilled_mlp_learns_its_teachers_velocity(toy, tmp_path):
+    from jenkins_env.checkpoint import save_checkpoint
+
+    counts, _, velocity, starts = toy
+    episodes = toy_episodes(toy)
+    teacher = fit_ridge(counts, velocity, starts)
+    save_checkpoint(tmp_path / "ridge", teacher.to_checkpoint())
+    config = MLPConfig(epochs=3, hidden=(32, 16), members=1, window_bins=6, temporal_filters=2)
+    student = replace(config, teacher=str(tmp_path / "ridge")).fit(episodes)
+    plain = config.fit(episodes)
+    taught = teacher.predict(counts, starts)
+    assert student.card["training"]["teacher"] == str(tmp_path / "ridge")
+    # the student's output is nearer its teacher's than the one fitted to the recorded velocity
+    near = np.mean((student.predict(counts, starts) - taught) ** 2)
+    assert near < np.mean((plain.predict(counts, starts) - taught) ** 2)
+    with pytest.raises(ValueError, match="teacher"):
+        save_checkpoint(
+            tmp_path / "narrow", fit_ridge(counts[:, :5], velocity, starts).to_checkpoint()
+        )
+        replace(config, teacher=str(tmp_path / "narrow")).fit(episodes)

@@ -84,3 +84,18 @@ def test_train_encoder_defaults_are_the_shipped_recipe():
     for field in fields(TrainConfig):
         if field.name in training:
             assert getattr(defaults, field.name) == training[field.name], field.name
+
+
+def test_train_decoder_defaults_are_the_shipped_mlp_recipe():
+    """``jenkins train decoder`` with no flags reproduces the shipped MLP's settings, its
+    teacher being the GRU fitted in the same run (``--out models/decoder``: models/decoder/gru)."""
+    from jenkins_env.commands.train_decoder import MLP_OPTIONS, build_parser
+
+    card = json.loads(model_path("decoder/mlp/card.json").read_text())
+    training = card["training"]
+    defaults = build_parser("jenkins train decoder").parse_args([])
+    for name, _, _ in MLP_OPTIONS:
+        assert getattr(defaults, name) == training[name], name
+    assert defaults.teacher == "gru" and training["teacher"] == "models/decoder/gru"
+    assert "--out models/decoder" in card["command"]
+    assert (defaults.lr_schedule == "cosine") == training["cosine_lr"]

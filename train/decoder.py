@@ -20,8 +20,11 @@ def train_decoders(
 ) -> dict:
     """Fit, score and save the four decoders (``command`` goes in the cards); the result.
 
-    ``gru_config``: the GRU's settings (default: ``GRUConfig(seed=mlp_config.seed)``).
+    ``gru_config``: the GRU's settings (default: ``GRUConfig(seed=mlp_config.seed)``). An MLP
+    whose ``teacher`` is ``"gru"`` learns from the GRU fitted here (so the GRU fits first).
     """
+    from dataclasses import replace
+
     import torch
 
     from ..checkpoint import save_checkpoint
@@ -41,11 +44,13 @@ def train_decoders(
     train_episodes = stack_episodes(session_episodes(train))
     val_episodes = stack_episodes(session_episodes(val))
     gru_config = gru_config or GRUConfig(seed=mlp_config.seed, device=mlp_config.device)
+    if mlp_config.teacher == "gru":
+        mlp_config = replace(mlp_config, teacher=str(Path(out) / "gru"))
     configs = {
-        "mlp": mlp_config,
         "ridge": RidgeConfig(),
         "kalman": KalmanConfig(),
         "gru": gru_config,
+        "mlp": mlp_config,
     }
     source = Path(session.source)
     training_data = {

@@ -26,6 +26,7 @@ MLP_OPTIONS = (
     ("dropout", float, "dropout after each hidden layer"),
     ("weight_decay", float, "Adam weight decay"),
     ("members", int, "networks averaged (an ensemble from seeds seed, seed+1, ...)"),
+    ("temporal_filters", int, "learned temporal filters per unit (0: every bin its own weights)"),
 )
 """The MLP settings the command exposes: (``MLPConfig`` field, type, what it is)."""
 
@@ -70,7 +71,13 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
         default="cosine" if DEFAULT_MLP.cosine_lr else "constant",
         help="MLP learning rate: cosine-annealed to zero, or constant (default: %(default)s; "
         "the paper's recipe: --window-bins 50 --dropout 0 --weight-decay 0 --lr 1e-4 "
-        "--epochs 12 --lr-schedule constant)",
+        "--epochs 12 --lr-schedule constant --temporal-filters 0 --teacher none)",
+    )
+    parser.add_argument(
+        "--teacher",
+        default="gru",
+        help="the MLP's targets: gru = the velocity the GRU fitted in this run decodes "
+        "(distillation, the default), none = the recorded velocity, or a decoder folder",
     )
     parser.add_argument(
         "--device",
@@ -93,6 +100,7 @@ def main(argv: list[str], prog: str = "jenkins train decoder") -> int:
             seed=args.seed,
             device=args.device,
             cosine_lr=args.lr_schedule == "cosine",
+            teacher=None if args.teacher == "none" else args.teacher,
         )
         gru_config = GRUConfig(
             **{name: getattr(args, "gru_" + name) for name, _, _ in GRU_OPTIONS},

@@ -8,9 +8,13 @@ network of the same form, ``members`` times wider, whose second layer is block-d
 whose output layer averages, so running, streaming and ONNX export see one MLP. Inputs are
 counts standardised per unit, outputs velocity standardised per axis; both statistics live
 in the card. The paper trains a 50-bin (1 s) window with MSE,
-Adam, lr 1e-4, batch 200, ~12 epochs (``PAPER_MLP``); :class:`MLPConfig`'s defaults are the
-recipe that generalises beyond the centre-out trial's stereotyped time course (a shorter
-window, a cosine-annealed learning rate; measured per movement kind in the shipped card).
+Adam, lr 1e-4, batch 200, ~12 epochs (``PAPER_MLP``). The shipped recipe reads 2 s through
+four learned temporal filters per unit (a long window for slow movement without the weights
+to learn a trial's time course; folded into the plain first layer after training) and is
+distilled from the GRU: its targets are the velocity the GRU decodes on the training trials,
+which holds only what the spikes tell and which a network without memory learns more easily
+than the recorded velocity (``jenkins train decoder``'s ``--teacher``; measured per movement
+kind in the card).
 Training is torch; inference is numpy with the normalisation folded into the first and last
 layers, so zero padding stays zero counts and the streaming first layer only reads the
 weights of units that fired (see ``windows``). Weights are stored in float16 (half the
@@ -54,13 +58,18 @@ STORED_DTYPE = torch.float16
 class MLPConfig:
     """Training settings; the defaults are the shipped recipe, ``PAPER_MLP`` the paper's.
 
-    ``window_bins``: bins of history read (the newest last; 15 = 300 ms). ``dropout``:
+    ``window_bins``: bins of history read (the newest last; 100 = 2 s). ``dropout``:
     probability of zeroing a hidden unit while training. ``weight_decay``: Adam's L2 penalty.
     ``cosine_lr``: anneal the learning rate from ``lr`` to zero over the run (per batch).
-    Against the paper's 1 s window, 300 ms cannot span a centre-out trial's time course
-    (hold, delay, reach), so it reads the movement rather than where the trial is.
     ``members``: networks of ``hidden`` trained with seeds ``seed``, ``seed + 1``, ... whose
     outputs are averaged (see the module doc); ``hidden`` is one member's.
+    ``temporal_filters``: 0, or K: each member reads its window through K learned temporal
+    filters shared by every unit (K x units inputs instead of window x units), so a long window
+    costs few weights; after training the filters are folded into a plain first layer.
+    ``teacher``: None to fit the recorded velocity, or a decoder (name or folder) whose decoded
+    velocity on the training trials is the target (distillation; validation scores stay
+    against the recorded velocity). The shipped MLP's teacher is the GRU ``jenkins train
+    decoder`` fits in the same run; the default here is None, so a fit needs no other model.
     """
 
     hidden: tuple[int, int] = (256, 128)
@@ -69,11 +78,13 @@ class MLPConfig:
     batch_size: int = 200
     seed: int = 0
     device: str = "cpu"
-    window_bins: int = 15
+    window_bins: int = 100
     dropout: float = 0.5
     weight_decay: float = 1e-3
     cosine_lr: bool = True
     members: int = 5
+    temporal_filters: int = 4
+    teacher: str | None = None
 
     def __post_init__(self):
         if len(self.hidden) != 2 or min(self.hidden) < 1:
@@ -86,6 +97,11 @@ class MLPConfig:
             raise ValueError(f"members must be >= 1, got {self.members}")
         if self.window_bins < 1:
             raise ValueError(f"window_bins must be >= 1, got {self.window_bins}")
+        if not 0 <= self.temporal_filters <= self.window_bins:
+            raise ValueError(
+                f"temporal_filters must be 0 (none) or at most window_bins "
+                f"({self.window_bins}), got {self.temporal_filters}"
+            )
         if not 0 <= self.dropout < 1 or self.weight_decay < 0:
             raise ValueError(
                 f"dropout must be in [0, 1) and weight_decay >= 0, got {self.dropout}, "
@@ -95,8 +111,23 @@ class MLPConfig:
     def fit(self, episodes, validation=None, progress: bool = False) -> MLPDecoder:
         """An MLP trained on ``episodes``; ``validation`` episodes are scored after every epoch."""
         train = stack_episodes(episodes)
+        if self.teacher is not None:
+            train = distilled(train, self.teacher)
         val = None if validation is None else stack_episodes(validation, "validation").arrays()
         return fit_mlp(*train.arrays(), self, val, progress)
+
+
+def distilled(episodes, teacher: str):
+    """``episodes`` with their velocity replaced by what decoder ``teacher`` decodes from them."""
+    from jenkins_env.decoders.loading import load_decoder
+
+    decoder = load_decoder(teacher)
+    if decoder.n_units != episodes.n_units:
+        raise ValueError(
+            f"teacher {teacher!r} decodes {decoder.n_units} units, the episodes have "
+            f"{episodes.n_units}; give a teacher fitted on the same session"
+        )
+    return replace(episodes, velocity=decoder.predict(episodes.counts, episodes.starts))
 
 
 PAPER_MLP = MLPConfig(
@@ -107,6 +138,7 @@ PAPER_MLP = MLPConfig(
     weight_decay=0.0,
     cosine_lr=False,
     members=1,
+    temporal_filters=0,
 )
 """The paper's settings: one network, 50-bin (1 s) window, Adam lr 1e-4 for 12 epochs, no
 regularisation."""
@@ -128,6 +160,43 @@ def build_network(n_inputs: int, hidden: tuple[int, int], dropout: float = 0.0) 
     )
 
 
+class _TemporalFiltersMLP(nn.Module):
+    """:func:`build_network` on ``k`` learned temporal filters of each unit's window."""
+
+    def __init__(self, n_units: int, window_bins: int, k: int, hidden, dropout: float):
+        super().__init__()
+        self.n_units, self.window_bins = n_units, window_bins
+        self.filters = nn.Parameter(torch.randn(k, window_bins) / math.sqrt(window_bins))
+        self.net = build_network(k * n_units, hidden, dropout)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        x = x.view(len(x), self.window_bins, self.n_units)
+        return self.net(torch.einsum("btu,kt->bku", x, self.filters).flatten(1))
+
+    def stored_state(self) -> dict[str, torch.Tensor]:
+        """The stored layout: ``0.filters`` (k, window) beside the network's own tensors."""
+        return {"0.filters": self.filters.detach(), **self.net.state_dict()}
+
+
+def unfiltered_first_layer(weight: np.ndarray, filters: np.ndarray, n_units: int) -> np.ndarray:
+    """A first layer on ``k`` temporal filters, ``weight`` (H, k * U), as one on the whole
+    window: (H, window * U), oldest bin first."""
+    by_filter = weight.reshape(len(weight), len(filters), n_units)
+    return np.einsum("hku,kt->htu", by_filter, filters).reshape(len(weight), -1)
+
+
+def _member_network(n_units: int, config: MLPConfig) -> nn.Module:
+    if config.temporal_filters:
+        return _TemporalFiltersMLP(
+            n_units, config.window_bins, config.temporal_filters, config.hidden, config.dropout
+        )
+    return build_network(n_units * config.window_bins, config.hidden, config.dropout)
+
+
+def _stored_state(net: nn.Module) -> dict[str, torch.Tensor]:
+    return net.stored_state() if isinstance(net, _TemporalFiltersMLP) else net.state_dict()
+
+
 class MLPDecoder(WindowedLinearDecoder):
     """The paper's MLP; ``predict`` and ``step`` share the folded float32 weights."""
 
@@ -139,8 +208,11 @@ class MLPDecoder(WindowedLinearDecoder):
         self._state = {name: t.detach().to(STORED_DTYPE) for name, t in weights.items()}
         u, w = self.n_units, self.window_bins
         hidden = tuple(card["hidden"])
+        filters = self._state.get("0.filters")
+        n_inputs = w * u if filters is None else len(filters) * u
         expected = {
-            "0.weight": (hidden[0], w * u),
+            **({} if filters is None else {"0.filters": (len(filters), w)}),
+            "0.weight": (hidden[0], n_inputs),
             "0.bias": (hidden[0],),
             "2.weight": (hidden[1], hidden[0]),
             "2.bias": (hidden[1],),
@@ -158,8 +230,11 @@ class MLPDecoder(WindowedLinearDecoder):
         count_std = np.asarray(norm["count_std"], dtype=float)
         vel_mean = np.asarray(norm["velocity_mean"], dtype=float)
         vel_std = np.asarray(norm["velocity_std"], dtype=float)
+        weight = params["0.weight"]
+        if filters is not None:
+            weight = unfiltered_first_layer(weight, params["0.filters"], u)
         # First layer on raw counts: W x_std + b = (W / std) counts + (b - (W / std) mean).
-        first = params["0.weight"].reshape(hidden[0], w, u) / count_std
+        first = weight.reshape(hidden[0], w, u) / count_std
         bias1 = params["0.bias"] - np.einsum("hwu,u->h", first, count_mean)
         by_lag = first[:, ::-1, :].transpose(1, 2, 0)  # (lag, unit, hidden), lag 0 = newest
         self._w2 = _diagonal_blocks(
@@ -213,14 +288,20 @@ class _RawWindowMLP(nn.Module):
     def __init__(self, card: dict, state: dict[str, torch.Tensor]):
         super().__init__()
         norm = card["normalisation"]
-        self.net = build_network(card["n_units"] * card["window_bins"], tuple(card["hidden"]))
-        self.net.load_state_dict({name: t.float() for name, t in state.items()})
+        state = {name: t.float() for name, t in state.items()}
+        filters = state.pop("0.filters", None)
+        self.register_buffer("filters", filters)  # None: every bin has weights of its own
+        n_inputs = card["n_units"] * (card["window_bins"] if filters is None else len(filters))
+        self.net = build_network(n_inputs, tuple(card["hidden"]))
+        self.net.load_state_dict(state)
         for name in ("count_mean", "count_std", "velocity_mean", "velocity_std"):
             self.register_buffer(name, torch.tensor(norm[name], dtype=torch.float32))
 
     def forward(self, window: torch.Tensor) -> torch.Tensor:
-        x = ((window - self.count_mean) / self.count_std).flatten(1)
-        return self.net(x) * self.velocity_std + self.velocity_mean
+        x = (window - self.count_mean) / self.count_std
+        if self.filters is not None:
+            x = torch.einsum("btu,kt->bku", x, self.filters)
+        return self.net(x.flatten(1)) * self.velocity_std + self.velocity_mean
 
 
 class _Windows:
@@ -272,11 +353,11 @@ def fit_mlp(
     states, histories = [], []
     for i in range(config.members):
         torch.manual_seed(config.seed + i)
-        net = build_network(n_units * window, config.hidden, config.dropout)
+        net = _member_network(n_units, config)
         label = "mlp" if config.members == 1 else f"mlp {i + 1}/{config.members}"
         member = replace(config, seed=config.seed + i)
         histories.append(_train(net, train, val, norm, member, label, progress))
-        states.append(net.state_dict())
+        states.append(_stored_state(net))
     card = {
         "kind": "decoder/mlp",
         "n_units": n_units,
@@ -345,8 +426,17 @@ def _diagonal_blocks(weight: np.ndarray, members: int) -> np.ndarray:
 def _fold(states: list[dict]) -> dict[str, torch.Tensor]:
     """Member networks' state dicts -> one network averaging them (see the module doc)."""
     k = len(states)
+    first = [s["0.weight"] for s in states]
+    if "0.filters" in states[0]:
+        # Each member's first layer reads only its own filters' outputs: block-diagonal.
+        folded = {
+            "0.filters": torch.cat([s["0.filters"] for s in states]),
+            "0.weight": torch.block_diag(*first),
+        }
+    else:
+        folded = {"0.weight": torch.cat(first)}
     return {
-        "0.weight": torch.cat([s["0.weight"] for s in states]),
+        **folded,
         "0.bias": torch.cat([s["0.bias"] for s in states]),
         "2.weight": torch.block_diag(*[s["2.weight"] for s in states]),
         "2.bias": torch.cat([s["2.bias"] for s in states]),
