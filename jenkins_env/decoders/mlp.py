@@ -10,7 +10,7 @@ counts standardised per unit, outputs velocity standardised per axis; both stati
 in the card. The paper trains a 50-bin (1 s) window with MSE,
 Adam, lr 1e-4, batch 200, ~12 epochs (``PAPER_MLP``). The shipped recipe reads 2 s through
 four learned temporal filters per unit (a long window for slow movement without the weights
-to learn a trial's time course; folded into the plain first layer after training) and is
+to learn a trial's time course; stored as filters, unfolded over the window on loading) and is
 distilled from the GRU: its targets are the velocity the GRU decodes on the training trials,
 which holds only what the spikes tell and which a network without memory learns more easily
 than the recorded velocity (``jenkins train decoder``'s ``--teacher``; measured per movement
@@ -65,7 +65,7 @@ class MLPConfig:
     outputs are averaged (see the module doc); ``hidden`` is one member's.
     ``temporal_filters``: 0, or K: each member reads its window through K learned temporal
     filters shared by every unit (K x units inputs instead of window x units), so a long window
-    costs few weights; after training the filters are folded into a plain first layer.
+    costs few weights (stored as ``0.filters``; the decoder unfolds them over the window).
     ``teacher``: None to fit the recorded velocity, or a decoder (name or folder) whose decoded
     velocity on the training trials is the target (distillation; validation scores stay
     against the recorded velocity). The shipped MLP's teacher is the GRU ``jenkins train
