@@ -8,13 +8,13 @@ network of the same form, ``members`` times wider, whose second layer is block-d
 whose output layer averages, so running, streaming and ONNX export see one MLP. Inputs are
 counts standardised per unit, outputs velocity standardised per axis; both statistics live
 in the card. The paper trains a 50-bin (1 s) window with MSE,
-Adam, lr 1e-4, batch 200, ~12 epochs (``PAPER_MLP``). The shipped recipe reads 2 s through
-four learned temporal filters per unit (a long window for slow movement without the weights
-to learn a trial's time course; stored as filters, unfolded over the window on loading) and is
-distilled from the GRU: its targets are the velocity the GRU decodes on the training trials,
-which holds only what the spikes tell and which a network without memory learns more easily
-than the recorded velocity (``jenkins train decoder``'s ``--teacher``; measured per movement
-kind in the card).
+Adam, lr 1e-4, batch 200, ~12 epochs (``PAPER_MLP``). The shipped recipe reads 600 ms
+through four learned temporal filters per unit (a longer window for slow movement without the
+weights to learn a trial's time course; stored as filters, unfolded over the window on
+loading) and is distilled from the GRU: its targets are the velocity the GRU decodes on the
+training trials, which holds only what the spikes tell and which a network without memory
+learns more easily than the recorded velocity (``jenkins train decoder``'s ``--teacher``;
+measured per movement kind in the card).
 Training is torch; inference is numpy with the normalisation folded into the first and last
 layers, so zero padding stays zero counts and the streaming first layer only reads the
 weights of units that fired (see ``windows``). Weights are stored in float16 (half the
@@ -58,7 +58,7 @@ STORED_DTYPE = torch.float16
 class MLPConfig:
     """Training settings; the defaults are the shipped recipe, ``PAPER_MLP`` the paper's.
 
-    ``window_bins``: bins of history read (the newest last; 100 = 2 s). ``dropout``:
+    ``window_bins``: bins of history read (the newest last; 30 = 600 ms). ``dropout``:
     probability of zeroing a hidden unit while training. ``weight_decay``: Adam's L2 penalty.
     ``cosine_lr``: anneal the learning rate from ``lr`` to zero over the run (per batch).
     ``members``: networks of ``hidden`` trained with seeds ``seed``, ``seed + 1``, ... whose
@@ -78,7 +78,7 @@ class MLPConfig:
     batch_size: int = 200
     seed: int = 0
     device: str = "cpu"
-    window_bins: int = 100
+    window_bins: int = 30
     dropout: float = 0.5
     weight_decay: float = 1e-3
     cosine_lr: bool = True
