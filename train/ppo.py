@@ -64,6 +64,7 @@ def train(settings: PPOSettings, progress: bool = False) -> dict:
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.logger import Logger
 
     from .. import __version__  # importing the package registers the envs
     from ..checkpoint import command_line
@@ -84,6 +85,9 @@ def train(settings: PPOSettings, progress: bool = False) -> dict:
         "policy_kwargs": {"net_arch": [64, 64]},
     }
     model = PPO("MlpPolicy", envs, seed=settings.seed, verbose=0, device="cpu", **hyper)
+    # learn() would otherwise configure a logger that makes an empty SB3-<date> folder in the
+    # temp dir on every run; the card and the progress bar say what a run did.
+    model.set_logger(Logger(folder=None, output_formats=[]))
     model.learn(total_timesteps=settings.timesteps, progress_bar=progress)
     train_s = time.perf_counter() - started
     envs.close()
