@@ -315,12 +315,10 @@ def score_run(traces: dict) -> dict:
     """The metrics of one run of the paths (``traces``: label -> joined trace), overall and per segment."""
     segments = {}
     for label, trace in traces.items():
-        hits = trace["hits"]
         segments[label] = {
             "seconds": len(trace["t"]) * BIN_S,
             **velocity_scores(trace),
-            "success_rate": float(np.mean(hits)) if hits else float("nan"),
-            "successes": f"{sum(hits)}/{len(hits)}",
+            **_success_scores(trace["hits"]),
         }
     every = {
         key: np.concatenate([t[key] for t in traces.values()])
@@ -330,9 +328,16 @@ def score_run(traces: dict) -> dict:
     return {
         "seconds": len(every["t"]) * BIN_S,
         **velocity_scores(every),
+        **_success_scores(hits),
+        "segments": segments,
+    }
+
+
+def _success_scores(hits: list[bool]) -> dict:
+    """``success_rate`` (NaN without trials) and ``successes`` ("k/n") of a list of trial outcomes."""
+    return {
         "success_rate": float(np.mean(hits)) if hits else float("nan"),
         "successes": f"{sum(hits)}/{len(hits)}",
-        "segments": segments,
     }
 
 

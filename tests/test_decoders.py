@@ -516,8 +516,6 @@ def test_a_distilled_mlp_learns_its_teachers_velocity(toy, tmp_path):
     # the student's output is nearer its teacher's than the one fitted to the recorded velocity
     near = np.mean((student.predict(counts, starts) - taught) ** 2)
     assert near < np.mean((plain.predict(counts, starts) - taught) ** 2)
+    save_checkpoint(tmp_path / "narrow", fit_ridge(counts[:, :5], velocity, starts).to_checkpoint())
     with pytest.raises(ValueError, match="teacher"):
-        save_checkpoint(
-            tmp_path / "narrow", fit_ridge(counts[:, :5], velocity, starts).to_checkpoint()
-        )
         replace(config, teacher=str(tmp_path / "narrow")).fit(episodes)
