@@ -194,7 +194,9 @@ def test_configs_fit_episodes_as_the_array_functions_fit_trials(toy):
     assert all(torch.equal(by_episodes[k], by_arrays[k]) for k in by_arrays)
     session = type("S", (), {"counts": counts, "velocity": velocity, "trial_starts": starts})
     assert [e.n_bins for e in session_episodes(session)] == np.diff(starts).tolist()
-    mlp = MLPConfig(epochs=1, window_bins=7, dropout=0.2, weight_decay=1e-4).fit(episodes[:20])
+    mlp = MLPConfig(
+        epochs=1, window_bins=7, temporal_filters=4, dropout=0.2, weight_decay=1e-4
+    ).fit(episodes[:20])
     assert mlp.window_bins == 7 and mlp.card["training"]["n_episodes"] == 20
     assert isinstance(mlp, Fittable) and isinstance(RidgeConfig(), Fittable)
 
@@ -519,3 +521,31 @@ def test_a_distilled_mlp_learns_its_teachers_velocity(toy, tmp_path):
     save_checkpoint(tmp_path / "narrow", fit_ridge(counts[:, :5], velocity, starts).to_checkpoint())
     with pytest.raises(ValueError, match="teacher"):
         replace(config, teacher=str(tmp_path / "narrow")).fit(episodes)
+
+
+def test_unlabeled_sessions_of_the_same_units_extend_the_mlps_distillation(tiny_nwb, tmp_path):
+    from jenkins_env.commands.train_decoder import main
+    from jenkins_env.data import read_session, synthesize_session
+
+    same_units = synthesize_session(tmp_path / "more.nwb", n_trials=60, n_units=24, seed=0)
+    other_units = synthesize_session(tmp_path / "other.nwb", n_trials=40, n_units=24, seed=1)
+    argv = ["--nwb", str(tiny_nwb), "--epochs", "1", "--members", "1", "--window-bins", "6"]
+    argv += ["--temporal-filters", "2", "--gru-epochs", "1", "--gru-hidden", "8"]
+    argv += ["--gru-members", "1", "--json"]
+    plain = _run(main, [*argv, "--out", str(tmp_path / "plain")])
+    result = _run(main, [*argv, "--out", str(tmp_path / "more"), "--unlabeled", str(same_units)])
+    card = json.loads((tmp_path / "more" / "mlp" / "card.json").read_text())
+    more = read_session(same_units)
+    assert card["unlabeled_data"] == [
+        {"file": "more.nwb", "fingerprint": more.fingerprint, "n_units": 24,
+         "n_trials": more.n_trials, "n_bins": more.n_bins}
+    ]  # fmt: skip
+    assert card["training"]["n_bins"] == result["split"]["train"]["n_bins"] + more.n_bins
+    assert "unlabeled_data" not in json.loads(
+        (tmp_path / "more" / "ridge" / "card.json").read_text()
+    )
+    assert plain["r2"]["ridge"] == result["r2"]["ridge"]  # only the MLP reads them
+    error = _run(main, [*argv, "--out", str(tmp_path / "x"), "--unlabeled", str(other_units)], 1)
+    assert "holds other neurons" in error["error"]
+    with pytest.raises(ValueError, match="need a teacher"):
+        MLPConfig(unlabeled=(str(same_units),))

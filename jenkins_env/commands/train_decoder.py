@@ -54,6 +54,14 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
             default=default,
             help=f"MLP {what} (default: {default:g})",
         )
+    parser.add_argument(
+        "--hidden",
+        type=int,
+        nargs=2,
+        default=list(DEFAULT_MLP.hidden),
+        metavar=("FIRST", "SECOND"),
+        help="MLP hidden layer sizes of one member (default: %(default)s; the paper's: 256 128)",
+    )
     for name, kind, what in GRU_OPTIONS:
         default = getattr(DEFAULT_GRU, name)
         parser.add_argument(
@@ -71,13 +79,23 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
         default="cosine" if DEFAULT_MLP.cosine_lr else "constant",
         help="MLP learning rate: cosine-annealed to zero, or constant (default: %(default)s; "
         "the paper's recipe: --window-bins 50 --dropout 0 --weight-decay 0 --lr 1e-4 "
-        "--epochs 12 --lr-schedule constant --temporal-filters 0 --teacher none)",
+        "--epochs 12 --lr-schedule constant --temporal-filters 0 --members 1 --hidden 256 128 "
+        "--teacher none)",
     )
     parser.add_argument(
         "--teacher",
         default="gru",
         help="the MLP's targets: gru = the velocity the GRU fitted in this run decodes "
         "(distillation, the default), none = the recorded velocity, or a decoder folder",
+    )
+    parser.add_argument(
+        "--unlabeled",
+        action="append",
+        default=[],
+        metavar="NWB",
+        help="an NWB session of the same units whose spikes the teacher decodes for the MLP to "
+        "learn from too (its velocity is not used; repeatable; the shipped MLP's: "
+        "`jenkins data synth --trials 4000 --out runs/unlabeled_4000.nwb`)",
     )
     parser.add_argument(
         "--device",
@@ -101,6 +119,8 @@ def main(argv: list[str], prog: str = "jenkins train decoder") -> int:
             device=args.device,
             cosine_lr=args.lr_schedule == "cosine",
             teacher=None if args.teacher == "none" else args.teacher,
+            unlabeled=tuple(args.unlabeled),
+            hidden=tuple(args.hidden),
         )
         gru_config = GRUConfig(
             **{name: getattr(args, "gru_" + name) for name, _, _ in GRU_OPTIONS},

@@ -1,20 +1,22 @@
 """The paper's MLP decoder: the last ``window_bins`` bins of counts of every unit -> hand velocity now.
 
 Network: flattened window (oldest bin first, ``window_bins * n_units`` inputs) -> 256 -> ReLU
--> 128 -> ReLU -> 2. The shipped decoder averages ``members`` such networks trained from
+-> 128 -> ReLU -> 2 (the paper's sizes). The shipped decoder averages ``members`` such networks trained from
 different initialisations (an ensemble: each network's errors on movement it never saw are
 partly its own, so the average generalises better); the members are stored folded into one
 network of the same form, ``members`` times wider, whose second layer is block-diagonal and
 whose output layer averages, so running, streaming and ONNX export see one MLP. Inputs are
 counts standardised per unit, outputs velocity standardised per axis; both statistics live
 in the card. The paper trains a 50-bin (1 s) window with MSE,
-Adam, lr 1e-4, batch 200, ~12 epochs (``PAPER_MLP``). The shipped recipe reads 600 ms
-through four learned temporal filters per unit (a longer window for slow movement without the
+Adam, lr 1e-4, batch 200, ~12 epochs (``PAPER_MLP``). The shipped recipe reads 2 s
+through eight learned temporal filters per unit (a long window for slow movement without the
 weights to learn a trial's time course; stored as filters, unfolded over the window on
-loading) and is distilled from the GRU: its targets are the velocity the GRU decodes on the
-training trials, which holds only what the spikes tell and which a network without memory
-learns more easily than the recorded velocity (``jenkins train decoder``'s ``--teacher``;
-measured per movement kind in the card).
+loading), three members of 512-256, and is distilled from the GRU: its targets are the
+velocity the GRU decodes on the training trials, which holds only what the spikes tell and
+which a network without memory learns more easily than the recorded velocity (``jenkins train
+decoder``'s ``--teacher``; measured per movement kind in the card), and on the spikes of
+``unlabeled`` sessions of the same units (``--unlabeled``): the wider, longer network needs
+more spiking than the labelled trials hold to learn the teacher's slow integration.
 Training is torch; inference is numpy with the normalisation folded into the first and last
 layers, so zero padding stays zero counts and the streaming first layer only reads the
 weights of units that fired (see ``windows``). Weights are stored in float16 (half the
@@ -33,9 +35,11 @@ from tqdm import tqdm
 
 from jenkins_env.constants import BIN_S, DECODER_WINDOW_BINS
 from jenkins_env.decoders.base import (
+    StackedEpisodes,
     WindowedLinearDecoder,
     readout_refit_card,
     refit_readout,
+    session_episodes,
     stack_episodes,
     standardisation,
     training_device,
@@ -58,7 +62,7 @@ STORED_DTYPE = torch.float16
 class MLPConfig:
     """Training settings; the defaults are the shipped recipe, ``PAPER_MLP`` the paper's.
 
-    ``window_bins``: bins of history read (the newest last; 30 = 600 ms). ``dropout``:
+    ``window_bins``: bins of history read (the newest last; 100 = 2 s). ``dropout``:
     probability of zeroing a hidden unit while training. ``weight_decay``: Adam's L2 penalty.
     ``cosine_lr``: anneal the learning rate from ``lr`` to zero over the run (per batch).
     ``members``: networks of ``hidden`` trained with seeds ``seed``, ``seed + 1``, ... whose
@@ -70,21 +74,26 @@ class MLPConfig:
     velocity on the training trials is the target (distillation; validation scores stay
     against the recorded velocity). The shipped MLP's teacher is the GRU ``jenkins train
     decoder`` fits in the same run; the default here is None, so a fit needs no other model.
+    ``unlabeled``: NWB sessions of the same units whose every trial the teacher also decodes
+    for the MLP to learn from (their recorded velocity is not used): more spiking to learn
+    the teacher's mapping from than the labelled trials hold. Needs a teacher; the shipped MLP
+    reads a longer simulation of the embedded session's units (see ``jenkins train decoder``).
     """
 
-    hidden: tuple[int, int] = (256, 128)
+    hidden: tuple[int, int] = (512, 256)
     epochs: int = 6
     lr: float = 1e-3
     batch_size: int = 200
     seed: int = 0
     device: str = "cpu"
-    window_bins: int = 30
+    window_bins: int = 100
     dropout: float = 0.5
     weight_decay: float = 1e-3
     cosine_lr: bool = True
-    members: int = 5
-    temporal_filters: int = 4
+    members: int = 3
+    temporal_filters: int = 8
     teacher: str | None = None
+    unlabeled: tuple[str, ...] = ()
 
     def __post_init__(self):
         if len(self.hidden) != 2 or min(self.hidden) < 1:
@@ -107,14 +116,60 @@ class MLPConfig:
                 f"dropout must be in [0, 1) and weight_decay >= 0, got {self.dropout}, "
                 f"{self.weight_decay}"
             )
+        object.__setattr__(self, "unlabeled", tuple(str(path) for path in self.unlabeled))
+        if self.unlabeled and self.teacher is None:
+            raise ValueError(
+                "unlabeled sessions need a teacher to decode them (teacher='gru' in jenkins "
+                "train decoder, or a decoder folder); without one, fit the labelled trials only"
+            )
 
     def fit(self, episodes, validation=None, progress: bool = False) -> MLPDecoder:
         """An MLP trained on ``episodes``; ``validation`` episodes are scored after every epoch."""
         train = stack_episodes(episodes)
         if self.teacher is not None:
-            train = distilled(train, self.teacher)
+            train = distilled(with_unlabeled(train, self.unlabeled), self.teacher)
         val = None if validation is None else stack_episodes(validation, "validation").arrays()
         return fit_mlp(*train.arrays(), self, val, progress)
+
+
+SAME_UNITS_MIN_RATE_CORRELATION = 0.9
+"""Unit mean rates of two sessions of the same units correlate above this (other neurons do
+not: the order of units is then arbitrary)."""
+
+
+def with_unlabeled(train: StackedEpisodes, paths) -> StackedEpisodes:
+    """``train`` followed by every trial of the NWB sessions at ``paths``, whose velocity the
+    teacher replaces; ``ValueError`` for a session of other units."""
+    from jenkins_env.data import read_session
+
+    parts = [train]
+    for path in paths:
+        session = read_session(path)
+        rates = session.counts.mean(axis=0)
+        if session.n_units != train.n_units:
+            raise ValueError(
+                f"unlabeled session {path} has {session.n_units} units, the training trials "
+                f"{train.n_units}; give a recording (or simulation) of the same units"
+            )
+        correlation = float(np.corrcoef(rates, train.counts.mean(axis=0))[0, 1])
+        if not correlation > SAME_UNITS_MIN_RATE_CORRELATION:
+            raise ValueError(
+                f"unlabeled session {path}: its units' mean rates correlate {correlation:.2f} "
+                f"with the training trials' (same units: above {SAME_UNITS_MIN_RATE_CORRELATION}), "
+                "so it holds other neurons; give a recording (or simulation) of the same units"
+            )
+        parts.append(stack_episodes(session_episodes(session), f"unlabeled session {path}"))
+    if len(parts) == 1:
+        return train
+    offsets = np.cumsum([0] + [len(part.counts) for part in parts])
+    return StackedEpisodes(
+        counts=np.concatenate([part.counts for part in parts]),
+        velocity=np.concatenate([part.velocity for part in parts]),
+        starts=np.concatenate(
+            [part.starts[:-1] + offset for part, offset in zip(parts, offsets[:-1], strict=True)]
+            + [offsets[-1:]]
+        ).astype(np.int64),
+    )
 
 
 def distilled(episodes, teacher: str):
@@ -139,6 +194,7 @@ PAPER_MLP = MLPConfig(
     cosine_lr=False,
     members=1,
     temporal_filters=0,
+    hidden=(256, 128),
 )
 """The paper's settings: one network, 50-bin (1 s) window, Adam lr 1e-4 for 12 epochs, no
 regularisation."""
