@@ -523,7 +523,9 @@ def test_a_distilled_mlp_learns_its_teachers_velocity(toy, tmp_path):
         replace(config, teacher=str(tmp_path / "narrow")).fit(episodes)
 
 
-def test_unlabeled_sessions_of_the_same_units_extend_the_mlps_distillation(tiny_nwb, tmp_path):
+def test_unlabeled_sessions_of_the_same_units_extend_the_mlps_distillation(
+    tiny_nwb, wide_nwb, tmp_path
+):
     from jenkins_env.commands.train_decoder import main
     from jenkins_env.data import read_session, synthesize_session
 
@@ -547,5 +549,7 @@ def test_unlabeled_sessions_of_the_same_units_extend_the_mlps_distillation(tiny_
     assert plain["r2"]["ridge"] == result["r2"]["ridge"]  # only the MLP reads them
     error = _run(main, [*argv, "--out", str(tmp_path / "x"), "--unlabeled", str(other_units)], 1)
     assert "holds other neurons" in error["error"]
+    error = _run(main, [*argv, "--out", str(tmp_path / "x"), "--unlabeled", str(wide_nwb)], 1)
+    assert "has 96 units, the training trials 24" in error["error"]
     with pytest.raises(ValueError, match="need a teacher"):
         MLPConfig(unlabeled=(str(same_units),))

@@ -145,13 +145,13 @@ def with_unlabeled(train: StackedEpisodes, paths) -> StackedEpisodes:
     parts = [train]
     for path in paths:
         session = read_session(path)
-        rates = session.counts.mean(axis=0)
         if session.n_units != train.n_units:
             raise ValueError(
                 f"unlabeled session {path} has {session.n_units} units, the training trials "
                 f"{train.n_units}; give a recording (or simulation) of the same units"
             )
-        correlation = float(np.corrcoef(rates, train.counts.mean(axis=0))[0, 1])
+        rates = session.counts.mean(axis=0), train.counts.mean(axis=0)
+        correlation = float(np.corrcoef(*rates)[0, 1])
         if not correlation > SAME_UNITS_MIN_RATE_CORRELATION:
             raise ValueError(
                 f"unlabeled session {path}: its units' mean rates correlate {correlation:.2f} "
