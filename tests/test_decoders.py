@@ -158,6 +158,12 @@ def test_a_checkpoint_whose_weights_disagree_with_its_card_is_refused(toy_decode
     ):
         with pytest.raises(CheckpointError, match="damaged: re-train it"):
             kind({**decoder.card, "hidden": hidden}, decoder.weights())
+    # a folded ensemble's member reads only its own temporal filters; the streaming step relies on it
+    crossed = dict(mlp.weights())
+    crossed["0.weight"] = crossed["0.weight"].clone()
+    crossed["0.weight"][0, -1] = 1.0  # member 0 reading the last member's last filter
+    with pytest.raises(CheckpointError, match="other members' filters"):
+        MLPDecoder(mlp.card, crossed)
 
 
 def test_mlp_training_is_deterministic(toy):

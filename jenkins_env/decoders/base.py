@@ -238,10 +238,11 @@ class WindowedLinearDecoder(CardDecoder):
     :meth:`_set_filter`.
     """
 
-    def _set_filter(self, by_lag: np.ndarray, bias: np.ndarray) -> None:
-        """``by_lag`` (window, U, H), lag 0 the newest bin, and ``bias`` (H,)."""
+    def _set_filter(self, by_lag: np.ndarray, bias: np.ndarray, stream=None) -> None:
+        """``by_lag`` (window, U, H), lag 0 the newest bin, and ``bias`` (H,); ``stream``: a
+        faster streaming twin of them (default: :class:`StreamingWindowedLinear`)."""
         self._by_lag, self._bias = by_lag, bias
-        self._stream = StreamingWindowedLinear(by_lag, bias)
+        self._stream = stream or StreamingWindowedLinear(by_lag, bias)
 
     def _head(self, first: np.ndarray) -> np.ndarray:
         return first

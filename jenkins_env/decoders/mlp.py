@@ -46,6 +46,7 @@ from jenkins_env.decoders.base import (
 )
 from jenkins_env.decoders.windows import (
     WINDOW_RULE,
+    StreamingFilteredLinear,
     check_counts,
     pad_trials,
     trial_bounds,
@@ -241,6 +242,29 @@ def unfiltered_first_layer(weight: np.ndarray, filters: np.ndarray, n_units: int
     return np.einsum("hku,kt->htu", by_filter, filters).reshape(len(weight), -1)
 
 
+def filtered_stream(params: dict, card: dict, n_units: int, bias: np.ndarray):
+    """The streaming first layer of a filtered MLP in filter space (one block per member: a
+    folded ensemble's member reads only its own filters)."""
+    filters, weight = params["0.filters"], params["0.weight"]
+    members = card.get("training", {}).get("members", 1)
+    k, per_member = len(filters) // members, len(weight) // members
+    std = np.asarray(card["normalisation"]["count_std"], dtype=float)
+    by_filter = (weight.reshape(len(weight), len(filters), n_units) / std).reshape(
+        members, per_member, members, k, n_units
+    )
+    if any(np.any(np.delete(by_filter[m], m, axis=1)) for m in range(members)):
+        raise CheckpointError(
+            f"the MLP's first layer reads other members' filters, so it is not {members} "
+            "folded members as its card says; the checkpoint is damaged: re-train it"
+        )
+    own = np.stack([by_filter[m, :, m] for m in range(members)])
+    return StreamingFilteredLinear(
+        own.astype(np.float32),
+        filters.reshape(members, k, -1).astype(np.float32),
+        bias.astype(np.float32),
+    )
+
+
 def _member_network(n_units: int, config: MLPConfig) -> nn.Module:
     if config.temporal_filters:
         return _TemporalFiltersMLP(
@@ -299,7 +323,9 @@ class MLPDecoder(WindowedLinearDecoder):
         self._b2 = params["2.bias"].astype(np.float32)
         self._w3 = np.ascontiguousarray(params["4.weight"].T * vel_std, dtype=np.float32)
         self._b3 = (params["4.bias"] * vel_std + vel_mean).astype(np.float32)
-        self._set_filter(np.ascontiguousarray(by_lag, dtype=np.float32), bias1.astype(np.float32))
+        stream = None if filters is None else filtered_stream(params, card, u, bias1)
+        by_lag = np.ascontiguousarray(by_lag, dtype=np.float32)
+        self._set_filter(by_lag, bias1.astype(np.float32), stream)
 
     def weights(self) -> dict[str, torch.Tensor]:
         return dict(self._state)

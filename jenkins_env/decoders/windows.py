@@ -152,3 +152,43 @@ class StreamingWindowedLinear:
         self._future[slot] = self._bias
         self._slot = (slot + 1) % self._window_bins
         return out
+
+
+class StreamingFilteredLinear:
+    """:class:`StreamingWindowedLinear` for a first layer that reads the window through
+    temporal filters, kept in filter space: per bin, each member's outputs take its units'
+    counts through its own ``k`` filters only, so a step costs ``window x H x k`` instead of
+    ``window x H`` per fired unit (the unfolded weights of a long window do not fit a cache).
+
+    ``weights`` (M, H_m, k, U): member ``m``'s outputs on its filters' outputs of each unit;
+    ``filters`` (M, k, window), oldest bin first; ``bias`` (M * H_m,).
+    """
+
+    def __init__(self, weights: np.ndarray, filters: np.ndarray, bias: np.ndarray):
+        members, per_member, k, n_units = weights.shape
+        self._window_bins = filters.shape[2]
+        # Unit-major: one unit's projections for every member and filter are one row.
+        self._per_unit = np.ascontiguousarray(weights.transpose(3, 0, 1, 2)).reshape(n_units, -1)
+        # by_lag[m, lag, j]: filter j of member m at lag (0 = the newest bin).
+        self._by_lag = np.ascontiguousarray(filters[:, :, ::-1].transpose(0, 2, 1))
+        self._bias = bias.astype(weights.dtype)
+        self._projected = np.empty((members, per_member, self._window_bins, k), weights.dtype)
+        self.reset()
+
+    def reset(self) -> None:
+        """Start a trial: every bin before this one counts as zero spikes."""
+        self._projected[:] = 0
+        self._slot = 0
+
+    def step(self, counts: np.ndarray) -> np.ndarray:
+        """Add one bin's counts ``(U,)`` and return the output for this bin ``(D,)``."""
+        members, per_member, window, k = self._projected.shape
+        fired = np.flatnonzero(counts)
+        projected = counts[fired].astype(self._per_unit.dtype) @ self._per_unit[fired]
+        self._projected[:, :, self._slot, :] = projected.reshape(members, per_member, k)
+        # The slot written `lag` bins ago is read through each filter at that lag.
+        lags = (self._slot - np.arange(window)) % window
+        weights = self._by_lag[:, lags, :].reshape(members, window * k, 1)
+        out = np.matmul(self._projected.reshape(members, per_member, window * k), weights)
+        self._slot = (self._slot + 1) % window
+        return out.reshape(-1) + self._bias
