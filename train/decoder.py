@@ -28,7 +28,7 @@ def train_decoders(
     import torch
 
     from ..checkpoint import save_checkpoint
-    from ..data import default_session_path, read_session, split_session
+    from ..data import default_session_path, split_session
     from ..decoders import (
         GRUConfig,
         KalmanConfig,
@@ -54,10 +54,9 @@ def train_decoders(
     }
     source = Path(session.source)
     training_data = {
-        **_describe(session),
+        **session.described(),
         "embedded_default": source.resolve() == default_session_path(progress=False).resolve(),
     }
-    unlabeled_data = [_describe(read_session(path)) for path in mlp_config.unlabeled]
     split = {
         "rule": "chronological by trial: last 10% test, 10% before it validation, rest training",
         **{
@@ -71,8 +70,6 @@ def train_decoders(
         seconds, cpu_seconds = time.perf_counter() - started, time.process_time() - started_cpu
         on_gpu = getattr(config, "device", "cpu") != "cpu"  # the networks' configs have one
         metrics = {"test": evaluate_decoder(decoder, test), "val": evaluate_decoder(decoder, val)}
-        if name == "mlp" and unlabeled_data:
-            decoder.card["unlabeled_data"] = unlabeled_data
         decoder.card.update(
             training_data=training_data,
             split=split,
@@ -93,14 +90,3 @@ def train_decoders(
     result["n_units"] = session.n_units
     result["split"] = split
     return result
-
-
-def _describe(session) -> dict:
-    """What a card says of a session it was trained on: file name, fingerprint and size."""
-    return {
-        "file": Path(session.source).name,
-        "fingerprint": session.fingerprint,
-        "n_units": session.n_units,
-        "n_trials": session.n_trials,
-        "n_bins": session.n_bins,
-    }

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 from dataclasses import dataclass, field, fields
+from pathlib import Path
 
 import numpy as np
 
@@ -112,6 +113,16 @@ class Session:
                 digest.update(np.ascontiguousarray(array, dtype=dtype).tobytes())
             self._fingerprint.append(digest.hexdigest())
         return self._fingerprint[0]
+
+    def described(self) -> dict:
+        """What a model card says of a session it was trained on: file name, fingerprint, size."""
+        return {
+            "file": Path(self.source).name,
+            "fingerprint": self.fingerprint,
+            "n_units": self.n_units,
+            "n_trials": self.n_trials,
+            "n_bins": self.n_bins,
+        }
 
     def trial_slice(self, k: int) -> slice:
         return slice(int(self.trial_starts[k]), int(self.trial_starts[k + 1]))

@@ -126,11 +126,15 @@ class MLPConfig:
 
     def fit(self, episodes, validation=None, progress: bool = False) -> MLPDecoder:
         """An MLP trained on ``episodes``; ``validation`` episodes are scored after every epoch."""
-        train = stack_episodes(episodes)
+        train, unlabeled = stack_episodes(episodes), []
         if self.teacher is not None:
-            train = distilled(with_unlabeled(train, self.unlabeled), self.teacher)
+            train, unlabeled = with_unlabeled(train, self.unlabeled)
+            train = distilled(train, self.teacher)
         val = None if validation is None else stack_episodes(validation, "validation").arrays()
-        return fit_mlp(*train.arrays(), self, val, progress)
+        decoder = fit_mlp(*train.arrays(), self, val, progress)
+        if unlabeled:
+            decoder.card["unlabeled_data"] = unlabeled
+        return decoder
 
 
 SAME_UNITS_MIN_RATE_CORRELATION = 0.9
@@ -138,12 +142,13 @@ SAME_UNITS_MIN_RATE_CORRELATION = 0.9
 not: the order of units is then arbitrary)."""
 
 
-def with_unlabeled(train: StackedEpisodes, paths) -> StackedEpisodes:
+def with_unlabeled(train: StackedEpisodes, paths) -> tuple[StackedEpisodes, list[dict]]:
     """``train`` followed by every trial of the NWB sessions at ``paths``, whose velocity the
-    teacher replaces; ``ValueError`` for a session of other units."""
+    teacher replaces, and what a card says of each session; ``ValueError`` for a session of
+    other units."""
     from jenkins_env.data import read_session
 
-    parts = [train]
+    parts, described = [train], []
     for path in paths:
         session = read_session(path)
         if session.n_units != train.n_units:
@@ -160,8 +165,9 @@ def with_unlabeled(train: StackedEpisodes, paths) -> StackedEpisodes:
                 "so it holds other neurons; give a recording (or simulation) of the same units"
             )
         parts.append(stack_episodes(session_episodes(session), f"unlabeled session {path}"))
+        described.append(session.described())
     if len(parts) == 1:
-        return train
+        return train, described
     offsets = np.cumsum([0] + [len(part.counts) for part in parts])
     return StackedEpisodes(
         counts=np.concatenate([part.counts for part in parts]),
@@ -170,7 +176,7 @@ def with_unlabeled(train: StackedEpisodes, paths) -> StackedEpisodes:
             [part.starts[:-1] + offset for part, offset in zip(parts, offsets[:-1], strict=True)]
             + [offsets[-1:]]
         ).astype(np.int64),
-    )
+    ), described
 
 
 def distilled(episodes, teacher: str):
