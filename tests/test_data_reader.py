@@ -186,3 +186,59 @@ def test_bad_files_get_one_clear_error(tmp_path):
         with pytest.raises(DataError, match=needle) as caught:
             read_session(path)
         assert "jenkins data synth" in str(caught.value)
+
+
+def write_two_blocks(path, *, block_b_at: float, hand_restarts: bool = True):
+    """Two recording blocks: trials, Hand samples and spikes of block B on a clock that starts
+    again at ``block_b_at`` s (0: restarted, as in some 000070 sessions). Unit 1 is silent in B."""
+    nwb = NWBFile(
+        session_description="two blocks",
+        identifier="blocks",
+        session_start_time=datetime(2020, 1, 1, tzinfo=timezone.utc),
+    )
+    nwb.add_trial_column(name="go_cue_time", description="go cue (s)")
+    for start in [0.0, 1.0, 2.0] + [block_b_at + t for t in (0.3, 1.3)]:
+        nwb.add_trial(start_time=start, stop_time=start + 0.5, go_cue_time=start + 0.1)
+    nwb.add_unit(spike_times=[0.01, 0.03, 1.21, 2.2] + [block_b_at + t for t in (0.31, 1.45)])
+    nwb.add_unit(spike_times=[0.499, 2.0, 2.2])
+    a = np.arange(0, 3.0, 0.001)
+    b = np.arange(0, 2.0, 0.001)
+    times = np.concatenate([a, (block_b_at if hand_restarts else 3.0) + b])
+    x = np.concatenate([0.1 * a, 0.05 + 0.2 * b])
+    module = nwb.create_processing_module(name="behavior", description="behaviour")
+    position = Position(name="Position")
+    position.add_spatial_series(
+        SpatialSeries(
+            name="Hand",
+            data=np.stack([x, np.zeros_like(x)], axis=1),
+            timestamps=times,
+            unit="meters",
+            reference_frame="origin",
+        )
+    )
+    module.add(position)
+    with NWBHDF5IO(str(path), mode="w") as io:
+        io.write(nwb)
+    return path
+
+
+def test_a_restarted_clock_reads_as_its_blocks_laid_end_to_end(tmp_path):
+    laid_out = read_session(write_two_blocks(tmp_path / "laid.nwb", block_b_at=12.5))
+    with pytest.warns(UserWarning, match=r"units \[1\] restart a different number of times"):
+        restarted = read_session(write_two_blocks(tmp_path / "restart.nwb", block_b_at=0.0))
+    assert restarted.n_trials == 5 and restarted.n_bins == 5 * 25
+    np.testing.assert_array_equal(restarted.counts, laid_out.counts)
+    assert restarted.counts[:, 0].sum() == 6 and restarted.counts[:, 1].sum() == 3
+    assert restarted.counts[3 * 25, 0] == 1 and restarted.counts[4 * 25 + 7, 0] == 1
+    np.testing.assert_allclose(restarted.velocity, laid_out.velocity, atol=1e-9)
+    np.testing.assert_allclose(restarted.velocity[3 * 25 :, 0], 0.2, atol=1e-9)
+    np.testing.assert_allclose(restarted.position, laid_out.position, atol=1e-9)
+    np.testing.assert_array_equal(restarted.trials.go_cue_bin, 5)
+    np.testing.assert_allclose(restarted.trials.start_time, laid_out.trials.start_time)
+    assert np.all(np.diff(restarted.trials.start_time) > 0)
+
+
+def test_a_hand_clock_that_disagrees_with_the_trials_is_refused(tmp_path):
+    path = write_two_blocks(tmp_path / "disagree.nwb", block_b_at=0.0, hand_restarts=False)
+    with pytest.raises(DataError, match="Hand timestamps restart 0 times but the trials 1 times"):
+        read_session(path)

@@ -15,6 +15,14 @@ interpolated at its centre. Gaps in tracking (NaN) are filled by linear interpol
 
 Valid trials: ``discard_trial == 0`` and ``task_success == 1`` where those columns exist.
 
+Restarted clocks: some 000070 sessions were recorded in blocks whose clock starts again near
+zero, so the trials' start times, the Hand timestamps and every unit's spike times run back at
+each block boundary (in file order). A trial starting more than ``CLOCK_RESTART_S`` before the
+one before it begins a new block; each block's times (trial columns, Hand samples, spikes) are
+moved to follow the previous block's last trial by ``BLOCK_GAP_S``, so no bin mixes two blocks.
+A series that runs back a different number of times than the trials is matched to the blocks
+by time span (a unit silent through a whole block; warned); a Hand series that does is refused.
+
 Trial kinds: the optional ``movement_kind`` column of the synthetic sessions (real 000070
 files lack it; their trials are then of kind ``unknown``).
 
@@ -52,6 +60,21 @@ UNIT_TO_METRES = {
 
 SPIKE_READ_BLOCK = 1 << 23
 """Spike times read from disk per slice (values), bounding the reader's peak memory."""
+
+CLOCK_RESTART_S = 1.0
+"""Time running back by more than this (s) is a restarted clock, not jitter in the order."""
+
+BLOCK_GAP_S = 10.0
+"""Gap (s) put between one recording block's last trial and the next block's clock zero."""
+
+TIME_COLUMNS = (
+    "start_time",
+    "stop_time",
+    "target_presentation_time",
+    "go_cue_time",
+    "move_begins_time",
+)
+"""The trial columns read that hold times (s), moved with their trial's recording block."""
 
 WHAT_TO_DO = (
     "read_session needs an NWB file in the DANDI 000070 layout; download one with "
@@ -127,6 +150,10 @@ def _read_open(nwb, path: Path, bin_s: float, valid_only: bool) -> Session:
     hand = hand_series(nwb, path)
 
     columns = _trial_columns(trials_table)
+    clock = RecordingBlocks.of_trials(columns["start_time"], columns["stop_time"])
+    for name in TIME_COLUMNS:
+        if name in columns:
+            columns[name] = columns[name] + clock.shift_of_trial
     valid = _valid_mask(columns)
     keep = np.isfinite(columns["start_time"]) & np.isfinite(columns["stop_time"])
     if valid_only:
@@ -144,13 +171,23 @@ def _read_open(nwb, path: Path, bin_s: float, valid_only: bool) -> Session:
     trial_starts = np.concatenate([[0], np.cumsum(n_bins)]).astype(np.int64)
     edges, inner = _bin_edges(start, n_bins, bin_s)
 
-    counts = _bin_spikes(units["spike_times"], edges, inner)
-    metres = unit_in_metres(hand)
-    scale = metres * float(hand.conversion)  # raw value -> metres, offset aside
     timestamps = np.asarray(hand.get_timestamps()[:], dtype=float)
     raw = np.asarray(hand.data[:], dtype=float)
     if raw.ndim != 2 or raw.shape[1] < 2 or len(raw) != len(timestamps):
         raise DataError(f"{path}: Position/Hand must be (N, 2+) with N timestamps, got {raw.shape}")
+    if clock.restarts(timestamps) != clock.n_blocks - 1:
+        raise DataError(
+            f"{path}: the Hand timestamps restart {clock.restarts(timestamps)} times but the "
+            f"trials {clock.n_blocks - 1} times, so its samples cannot be matched to the trials' "
+            "recording blocks; the file's clocks disagree and its velocities would be wrong"
+        )
+    timestamps = clock.place(timestamps)
+    if np.any(np.diff(timestamps) < 0):  # jitter in the order, within a block
+        order = np.argsort(timestamps, kind="stable")
+        timestamps, raw = timestamps[order], raw[order]
+    counts = _bin_spikes(units["spike_times"], edges, inner, clock)
+    metres = unit_in_metres(hand)
+    scale = metres * float(hand.conversion)  # raw value -> metres, offset aside
     hand_m = _fill_gaps(raw[:, :2] * scale + float(hand.offset) * metres, timestamps)
     velocity_samples = np.gradient(hand_m, _spacing(timestamps), axis=0)
     position = _bin_mean(hand_m, timestamps, edges, inner)
@@ -226,12 +263,75 @@ def _bin_edges(start: np.ndarray, n_bins: np.ndarray, bin_s: float):
     return edges, inner
 
 
-def _bin_spikes(spike_times_column, edges: np.ndarray, inner: np.ndarray) -> np.ndarray:
+class RecordingBlocks:
+    """The recording blocks of a session whose clock restarts (one block when it does not).
+
+    ``shift_of_trial`` (n_trials,) s: what each trial's times move by (its block's shift).
+    """
+
+    def __init__(self, shifts: np.ndarray, spans: np.ndarray, shift_of_trial: np.ndarray):
+        self.shifts, self.spans, self.shift_of_trial = shifts, spans, shift_of_trial
+        self.n_blocks = len(shifts)
+
+    @classmethod
+    def of_trials(cls, start: np.ndarray, stop: np.ndarray) -> RecordingBlocks:
+        """Blocks from the trials' start and stop times (s, file order)."""
+        known = np.flatnonzero(np.isfinite(start))
+        block = np.zeros(len(start), dtype=np.int64)
+        if known.size:
+            restarted = np.diff(start[known]) < -CLOCK_RESTART_S
+            block[known] = np.concatenate([[0], np.cumsum(restarted)])
+            block = np.maximum.accumulate(block)  # a trial without a start stays in its block
+        n_blocks = int(block.max()) + 1 if len(block) else 1
+        spans = np.zeros((n_blocks, 2))
+        for b in range(n_blocks):
+            mine = block == b
+            spans[b] = np.nanmin(start[mine], initial=np.inf), np.nanmax(stop[mine], initial=0)
+        shifts = np.zeros(n_blocks)
+        for b in range(1, n_blocks):
+            shifts[b] = shifts[b - 1] + spans[b - 1, 1] + BLOCK_GAP_S
+        return cls(shifts, spans, shifts[block])
+
+    def restarts(self, times: np.ndarray) -> int:
+        """How many times ``times`` (file order) runs back by more than ``CLOCK_RESTART_S``."""
+        return int(np.count_nonzero(np.diff(times) < -CLOCK_RESTART_S))
+
+    def place(self, times: np.ndarray) -> np.ndarray | None:
+        """``times`` (s, file order) moved block by block as the trials are, or ``None`` when
+        their restarts cannot be matched to the trials' blocks."""
+        if self.n_blocks == 1 or times.size == 0:
+            return times
+        cuts = np.flatnonzero(np.diff(times) < -CLOCK_RESTART_S) + 1
+        stretches = np.split(np.arange(times.size), cuts)
+        if len(stretches) == self.n_blocks:
+            blocks = range(self.n_blocks)
+        else:  # a series silent through a whole block: the first later block spanning each
+            blocks, b = [], 0
+            for stretch in stretches:
+                lo, hi = times[stretch[0]], times[stretch[-1]]
+                while b < self.n_blocks and not (
+                    self.spans[b, 0] - BLOCK_GAP_S <= lo and hi <= self.spans[b, 1] + BLOCK_GAP_S
+                ):
+                    b += 1
+                if b == self.n_blocks:
+                    return None
+                blocks.append(b)
+                b += 1
+        shift = np.empty(times.size)
+        for stretch, b in zip(stretches, blocks, strict=True):
+            shift[stretch] = self.shifts[b]
+        return times + shift
+
+
+def _bin_spikes(
+    spike_times_column, edges: np.ndarray, inner: np.ndarray, clock: RecordingBlocks
+) -> np.ndarray:
     """Spike counts (n_bins, n_units): the ragged column read in large contiguous slices."""
     ends = np.asarray(spike_times_column.data[:], dtype=np.int64)
     flat = spike_times_column.target.data
     starts = np.concatenate([[0], ends[:-1]])
     counts = np.zeros((int(inner.sum()), len(ends)), dtype=np.int64)
+    unmatched, unplaced = [], []
     unit = 0
     while unit < len(ends):
         last = max(
@@ -240,10 +340,25 @@ def _bin_spikes(spike_times_column, edges: np.ndarray, inner: np.ndarray) -> np.
         block = np.asarray(flat[starts[unit] : ends[last - 1]], dtype=float)
         for u in range(unit, last):
             times = block[starts[u] - starts[unit] : ends[u] - starts[unit]]
+            if clock.n_blocks > 1:
+                if clock.restarts(times) != clock.n_blocks - 1:
+                    unmatched.append(u)
+                placed = clock.place(times)
+                if placed is None:
+                    unplaced.append(u)
+                    continue
+                times = placed
             if times.size > 1 and np.any(np.diff(times) < 0):
                 times = np.sort(times)
             counts[:, u] = np.diff(np.searchsorted(times, edges, side="left"))[inner]
         unit = last
+    if unmatched:
+        warnings.warn(
+            f"the session's clock restarts {clock.n_blocks - 1} times; the spikes of units "
+            f"{unmatched} restart a different number of times and were matched to the recording "
+            f"blocks by time span{f' ({unplaced} could not be and count no spikes)' if unplaced else ''}",
+            stacklevel=4,
+        )
     return counts
 
 
