@@ -242,3 +242,40 @@ def test_a_hand_clock_that_disagrees_with_the_trials_is_refused(tmp_path):
     path = write_two_blocks(tmp_path / "disagree.nwb", block_b_at=0.0, hand_restarts=False)
     with pytest.raises(DataError, match="Hand timestamps restart 0 times but the trials 1 times"):
         read_session(path)
+
+
+def test_an_nlb_mc_maze_file_reads_with_its_own_names(tmp_path):
+    """NLB's MC_Maze layout: hand_pos (mm) as a TimeSeries, move_onset_time, target_on_time."""
+    from pynwb import TimeSeries
+
+    nwb = NWBFile(
+        session_description="MC_Maze-like",
+        identifier="nlb",
+        session_start_time=datetime(2020, 1, 1, tzinfo=timezone.utc),
+    )
+    for name in ("target_on_time", "go_cue_time", "move_onset_time", "split"):
+        nwb.add_trial_column(name=name, description=name)
+    for k in range(3):
+        start = 1.0 * k
+        nwb.add_trial(
+            start_time=start,
+            stop_time=start + 0.5,
+            target_on_time=start + 0.1,
+            go_cue_time=start + 0.2,
+            move_onset_time=start + 0.3,
+            split="train",
+        )
+    nwb.add_unit(spike_times=[0.01, 1.21])
+    timestamps = np.arange(0, 3.0, 0.001)
+    module = nwb.create_processing_module(name="behavior", description="behaviour")
+    millimetres = np.stack([100.0 * timestamps, 5.0 + 0 * timestamps], axis=1)  # 0.1 m/s
+    module.add(TimeSeries(name="hand_pos", data=millimetres, timestamps=timestamps, unit="mm"))
+    with NWBHDF5IO(str(tmp_path / "nlb.nwb"), mode="w") as io:
+        io.write(nwb)
+    session = read_session(tmp_path / "nlb.nwb")
+    assert session.n_trials == 3 and session.n_units == 1 and session.counts.sum() == 2
+    np.testing.assert_allclose(session.velocity[:, 0], 0.1, atol=1e-9)
+    np.testing.assert_allclose(session.position[:, 1], 0.005, atol=1e-12)
+    np.testing.assert_array_equal(session.trials.target_on_bin, 5)
+    np.testing.assert_array_equal(session.trials.go_cue_bin, 10)
+    np.testing.assert_array_equal(session.trials.move_onset_bin, 15)

@@ -1,7 +1,11 @@
 """Read a DANDI 000070 session (or a synthetic one in the same layout) into a binned Session.
 
 Only three parts of the file are read: ``units.spike_times`` (the flat times and the ragged
-index, each once), ``intervals/trials`` and ``processing/behavior/Position/Hand``. LFP and the
+index, each once), ``intervals/trials`` and ``processing/behavior/Position/Hand``. NLB's files
+of the same monkey (MC_Maze, DANDI 000128 and 000138-000140, the train files: the test files
+hold no behaviour) read too: their hand is the ``processing/behavior/hand_pos`` TimeSeries and
+their trial columns ``move_onset_time`` and ``target_on_time`` stand for 000070's
+``move_begins_time`` and ``target_presentation_time`` (``COLUMN_ALIASES``). LFP and the
 other acquisition series stay on disk (pynwb opens them lazily and nothing here touches them).
 
 Binning: trial ``k`` is cut into ``floor((stop - start) / bin_s)`` bins ``[start + j * bin_s,
@@ -56,6 +60,10 @@ UNIT_TO_METRES = {
     "mm": 1e-3,
     "millimeters": 1e-3,
     "millimetres": 1e-3,
+    "millimeter": 1e-3,
+    "millimetre": 1e-3,
+    "centimeter": 1e-2,
+    "centimetre": 1e-2,
 }
 
 SPIKE_READ_BLOCK = 1 << 23
@@ -75,6 +83,15 @@ TIME_COLUMNS = (
     "move_begins_time",
 )
 """The trial columns read that hold times (s), moved with their trial's recording block."""
+
+NLB_HAND = "hand_pos"
+"""The hand position TimeSeries in ``processing/behavior`` of NLB's MC_Maze files."""
+
+COLUMN_ALIASES = {
+    "move_begins_time": "move_onset_time",
+    "target_presentation_time": "target_on_time",
+}
+"""000070 trial column -> its name in NLB's MC_Maze files, read when the first is absent."""
 
 WHAT_TO_DO = (
     "read_session needs an NWB file in the DANDI 000070 layout; download one with "
@@ -109,15 +126,19 @@ def read_session(path, bin_s: float = BIN_S, *, valid_only: bool = True) -> Sess
 
 
 def hand_series(nwb, path):
-    """The ``processing/behavior/Position/Hand`` SpatialSeries, or a DataError naming the gap."""
+    """The ``processing/behavior/Position/Hand`` SpatialSeries (or NLB's ``hand_pos``
+    TimeSeries), or a DataError naming the gap."""
     behavior = nwb.processing.get("behavior")
     position = None if behavior is None else behavior.data_interfaces.get("Position")
     hand = None if position is None else position.spatial_series.get("Hand")
+    if hand is None and behavior is not None:
+        hand = behavior.data_interfaces.get(NLB_HAND)
     if hand is None:
         missing = "behavior" if behavior is None else "Position" if position is None else "Hand"
         raise DataError(
-            f"{path} has no processing/behavior/Position/Hand (no {missing!r} there): the hand "
-            f"position is needed for velocity; {WHAT_TO_DO}"
+            f"{path} has no processing/behavior/Position/Hand (no {missing!r} there) nor NLB's "
+            f"processing/behavior/{NLB_HAND}: the hand position is needed for velocity (NLB's "
+            f"test files hold none: read the train file); {WHAT_TO_DO}"
         )
     return hand
 
@@ -174,7 +195,10 @@ def _read_open(nwb, path: Path, bin_s: float, valid_only: bool) -> Session:
     timestamps = np.asarray(hand.get_timestamps()[:], dtype=float)
     raw = np.asarray(hand.data[:], dtype=float)
     if raw.ndim != 2 or raw.shape[1] < 2 or len(raw) != len(timestamps):
-        raise DataError(f"{path}: Position/Hand must be (N, 2+) with N timestamps, got {raw.shape}")
+        raise DataError(
+            f"{path}: the hand series {hand.name!r} must be (N, 2+) with N timestamps, got "
+            f"{raw.shape} for {len(timestamps)} timestamps"
+        )
     if clock.restarts(timestamps) != clock.n_blocks - 1:
         raise DataError(
             f"{path}: the Hand timestamps restart {clock.restarts(timestamps)} times but the "
@@ -221,8 +245,9 @@ def _trial_columns(table) -> dict:
     """The trial columns the reader uses, as float arrays (ragged ones as (values, ends))."""
     out = {}
     for name in SCALAR_COLUMNS:
-        if name in table.colnames:
-            out[name] = np.asarray(table[name].data[:], dtype=float)
+        stored = name if name in table.colnames else COLUMN_ALIASES.get(name)
+        if stored in table.colnames:
+            out[name] = np.asarray(table[stored].data[:], dtype=float)
     if "hit_target_position" in table.colnames:
         column = table["hit_target_position"]
         if not hasattr(column, "target"):
