@@ -30,7 +30,9 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
     add_json_flag(synth)
 
     info = commands.add_parser("info", help="summarise an NWB session and its statistics")
-    info.add_argument("path", type=Path, help="an NWB file in the DANDI 000070 layout")
+    info.add_argument(
+        "path", type=Path, help="an NWB file in the DANDI 000070 layout (or an NLB MC_Maze one)"
+    )
     info.add_argument(
         "--epoch",
         choices=sorted(EPOCHS),
