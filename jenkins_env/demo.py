@@ -1,6 +1,7 @@
 """The demo (``jenkins demo``): the loop end to end, headless, on the shipped weights.
 
-A scripted path (centre-out reaches, a circle, or a CSV) is the simulated user's goal; the
+A scripted path (centre-out reaches, a circle, a smooth random path ``random:N`` or a CSV) is
+the simulated user's goal; the
 user's hand is the leader arm; the encoder turns the hand's planned velocity into spikes, the
 decoder (default: the shipped MLP) turns them back into velocity, and the cursor filter and
 IK drive the follower. By default the user steers the follower along the path (it sees the
@@ -42,6 +43,17 @@ HOLD_S = 1.0
 smoothing 0.1 s, the arm's servo about 0.04 s and the user's correction time 0.3 s."""
 CIRCLE = {"radius_m": 0.08, "period_s": 4.0, "ramp_s": 1.0}
 CIRCLE_TURNS = 2
+RANDOM_PATH = {
+    "duration_s": 15.0,
+    "sinusoids": 5,
+    "frequency_hz": (0.1, 0.8),
+    "peak_speed_m_s": (0.15, 0.45),
+    "extent_m": 0.10,
+}
+"""``random:N``: on each axis a sum of ``sinusoids`` of random frequency, amplitude (0.3-1)
+and phase, eased in from the centre over 1 s, scaled to a random peak speed (natural reaching
+speeds, as the fidelity issue's held-out paths) and shrunk to stay within ``extent_m``."""
+RANDOM_PREFIX = "random"
 
 
 def read_csv_path(path: str | Path):
@@ -50,7 +62,9 @@ def read_csv_path(path: str | Path):
 
     path = Path(path)
     if not path.is_file():
-        raise JenkinsError(f"no trajectory file {path}; give center-out, circle, all or a CSV file")
+        raise JenkinsError(
+            f"no trajectory file {path}; give center-out, circle, all, random:N or a CSV file"
+        )
     try:
         rows = np.genfromtxt(path, delimiter=",", dtype=float)
     except ValueError as exc:
@@ -78,8 +92,43 @@ def read_csv_path(path: str | Path):
     return SampledPath(rows[:, 0], rows[:, 1:])
 
 
+def random_path(seed: int):
+    """The smooth random path ``random:seed`` (a :class:`SampledPath`; see ``RANDOM_PATH``)."""
+    from jenkins_env.envs.intention import minimum_jerk
+    from jenkins_env.envs.task import SampledPath
+
+    rng = np.random.default_rng(seed)
+    spec = RANDOM_PATH
+    t = np.arange(0.0, spec["duration_s"] + 1e-9, 0.01)
+    n = spec["sinusoids"]
+    frequency = rng.uniform(*spec["frequency_hz"], (2, n, 1))
+    amplitude = rng.uniform(0.3, 1.0, (2, n, 1))
+    phase = rng.uniform(0, 2 * np.pi, (2, n, 1))
+    waves = (amplitude * np.sin(2 * np.pi * frequency * t + phase)).sum(axis=1).T  # (T, 2)
+    points = (waves - waves[0]) * minimum_jerk(np.clip(t, 0, 1.0))[:, None]
+    speed = np.linalg.norm(np.gradient(points, t, axis=0), axis=1)
+    points *= rng.uniform(*spec["peak_speed_m_s"]) / speed.max()
+    points *= min(1.0, spec["extent_m"] / np.abs(points).max())
+    return SampledPath(t, points, lead_in_s=0.0)
+
+
+def _random_seed(name: str) -> int | None:
+    """``N`` of ``random:N`` (0 for ``random``); ``None`` for any other name."""
+    if name == RANDOM_PREFIX:
+        return 0
+    head, _, tail = name.partition(":")
+    if head != RANDOM_PREFIX:
+        return None
+    if not tail.isdigit():
+        raise JenkinsError(
+            f"{name!r}: give random:N with N a non-negative integer (the path's seed)"
+        )
+    return int(tail)
+
+
 def trajectories(name: str, config) -> list[tuple[str, object, float]]:
-    """``(label, path, duration_s)`` of each trajectory the demo runs."""
+    """``(label, path, duration_s)`` of each trajectory the demo runs: center-out, circle,
+    all (both), random:N (a smooth random path from seed N) or a CSV file."""
     from jenkins_env.envs.task import CenterOutTask, CirclePath, center_out_sequence
 
     if name in ("center-out", "circle", "all"):
@@ -93,6 +142,9 @@ def trajectories(name: str, config) -> list[tuple[str, object, float]]:
             path = CirclePath(phase_rad=0.0, **CIRCLE)
             runs.append(("circle", path, CIRCLE["ramp_s"] + CIRCLE_TURNS * CIRCLE["period_s"]))
         return runs
+    if (seed := _random_seed(name)) is not None:
+        path = random_path(seed)
+        return [(f"{RANDOM_PREFIX}:{seed}", path, path.duration_s)]
     path = read_csv_path(name)
     return [(Path(name).stem, path, path.duration_s)]
 
@@ -220,7 +272,8 @@ def run_demo(
 ) -> dict:
     """Run every path of ``trajectory`` (each capped at ``seconds``) and write the demo's files.
 
-    ``trajectory``: center-out, circle, all (both) or a CSV file of ``t, x, y`` rows;
+    ``trajectory``: center-out, circle, all (both), random:N (a smooth random path from seed
+    N, see ``RANDOM_PATH``) or a CSV file of ``t, x, y`` rows;
     ``encoder``, ``decoder``: names or folders; ``seed``: the first segment's episode seed;
     ``decay``, ``smoothing_s``: the cursor filter (default: the env's); ``intention``:
     ``feedback`` or ``open_loop``; ``repeats``: how many times to run the paths, each on

@@ -48,7 +48,7 @@ def test_demo_follows_a_csv_path_and_rejects_bad_files(tmp_path, capsys):
     )
     assert code == 1 and "metres, not centimetres" in result["error"]
     code, result = _run(["--trajectory", "spiral"], capsys)
-    assert code == 1 and "center-out, circle, all or a CSV" in result["error"]
+    assert code == 1 and "center-out, circle, all, random:N or a CSV" in result["error"]
 
 
 def test_demo_repeats_report_the_spread_over_fresh_seeds(tmp_path, capsys):
@@ -67,3 +67,25 @@ def test_demo_repeats_report_the_spread_over_fresh_seeds(tmp_path, capsys):
 
     code, result = _run(["--out", str(tmp_path / "bad"), "--repeats", "0"], capsys)
     assert code == 1 and "--repeats" in result["error"]
+
+
+def test_random_paths_are_smooth_reaches_drawn_from_their_seed(tmp_path, capsys):
+    from jenkins_env.demo import RANDOM_PATH, random_path
+
+    t = np.arange(0, RANDOM_PATH["duration_s"], 0.02)
+    paths = [random_path(seed)(t) for seed in (0, 1, 0)]
+    np.testing.assert_array_equal(paths[0], paths[2])
+    assert not np.allclose(paths[0], paths[1])
+    low, high = RANDOM_PATH["peak_speed_m_s"]
+    for points in paths[:2]:
+        np.testing.assert_allclose(points[0], 0.0, atol=1e-12)  # from the centre
+        assert np.abs(points).max() <= RANDOM_PATH["extent_m"] + 1e-9
+        peak = np.linalg.norm(np.diff(points, axis=0), axis=1).max() / 0.02
+        assert 0.5 * low < peak <= high + 0.01
+
+    code, result = _run(
+        ["--out", str(tmp_path), "--trajectory", "random:3", "--seconds", "2"], capsys
+    )
+    assert code == 0 and list(result["segments"]) == ["random:3"] and result["seconds"] == 2.0
+    code, result = _run(["--out", str(tmp_path / "bad"), "--trajectory", "random:x"], capsys)
+    assert code == 1 and "random:N with N a non-negative integer" in result["error"]

@@ -23,7 +23,8 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
     parser.add_argument(
         "--trajectory",
         default="center-out",
-        help="center-out, circle, all, or a CSV file of t,x,y rows (s, hand m)",
+        help="center-out, circle, all, random:N (a smooth random path from seed N) or a CSV "
+        "file of t,x,y rows (s, hand m)",
     )
     parser.add_argument("--out", required=True, metavar="FILE.nwb", help="NWB file to write")
     parser.add_argument("--seconds", type=float, help="cap on each trajectory's duration (s)")
