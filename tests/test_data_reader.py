@@ -223,7 +223,10 @@ def write_two_blocks(path, *, block_b_at: float, hand_restarts: bool = True):
 
 
 def test_a_restarted_clock_reads_as_its_blocks_laid_end_to_end(tmp_path):
-    laid_out = read_session(write_two_blocks(tmp_path / "laid.nwb", block_b_at=12.5))
+    from jenkins_env.data.reader import BLOCK_GAP_S
+
+    # block A's last trial ends at 2.5 s; the reader puts block B's clock zero BLOCK_GAP_S on
+    laid_out = read_session(write_two_blocks(tmp_path / "laid.nwb", block_b_at=2.5 + BLOCK_GAP_S))
     with pytest.warns(UserWarning, match=r"units \[1\] restart a different number of times"):
         restarted = read_session(write_two_blocks(tmp_path / "restart.nwb", block_b_at=0.0))
     assert restarted.n_trials == 5 and restarted.n_bins == 5 * 25

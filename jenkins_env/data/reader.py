@@ -72,7 +72,7 @@ SPIKE_READ_BLOCK = 1 << 23
 CLOCK_RESTART_S = 1.0
 """Time running back by more than this (s) is a restarted clock, not jitter in the order."""
 
-BLOCK_GAP_S = 10.0
+BLOCK_GAP_S = 60.0
 """Gap (s) put between one recording block's last trial and the next block's clock zero."""
 
 TIME_COLUMNS = (
