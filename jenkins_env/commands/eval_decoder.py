@@ -17,7 +17,7 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
     parser.add_argument(
         "--nwb",
-        help="NWB session to score on (DANDI 000070 layout); default: the embedded synthetic one",
+        help="NWB session to score on (DANDI 000070 or NLB MC_Maze layout); default: the embedded synthetic one",
     )
     parser.add_argument(
         "--decoder",

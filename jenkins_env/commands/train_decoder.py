@@ -41,7 +41,9 @@ GRU_OPTIONS = (
 def build_parser(prog: str) -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
     parser.add_argument(
-        "--nwb", help="NWB session (DANDI 000070 layout); default: the embedded synthetic session"
+        "--nwb",
+        help="NWB session (DANDI 000070 or NLB MC_Maze layout); default: the embedded synthetic "
+        "session",
     )
     parser.add_argument(
         "--out", type=Path, default=DEFAULT_OUT, help=f"output folder (default: {DEFAULT_OUT})"
