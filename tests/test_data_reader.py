@@ -282,3 +282,33 @@ def test_an_nlb_mc_maze_file_reads_with_its_own_names(tmp_path):
     np.testing.assert_array_equal(session.trials.target_on_bin, 5)
     np.testing.assert_array_equal(session.trials.go_cue_bin, 10)
     np.testing.assert_array_equal(session.trials.move_onset_bin, 15)
+
+
+def test_trials_shorter_than_a_bin_are_left_out_with_a_warning(tmp_path):
+    nwb = NWBFile(
+        session_description="short trials",
+        identifier="short",
+        session_start_time=datetime(2020, 1, 1, tzinfo=timezone.utc),
+    )
+    for start, stop in [(0.0, 0.5), (1.0, 1.01), (2.0, 1.9), (3.0, 3.5)]:
+        nwb.add_trial(start_time=start, stop_time=stop)
+    nwb.add_unit(spike_times=[0.01, 1.005, 3.2])
+    timestamps = np.arange(0, 4.0, 0.001)
+    module = nwb.create_processing_module(name="behavior", description="behaviour")
+    position = Position(name="Position")
+    position.add_spatial_series(
+        SpatialSeries(
+            name="Hand",
+            data=np.stack([0.1 * timestamps, 0 * timestamps], axis=1),
+            timestamps=timestamps,
+            unit="meters",
+            reference_frame="origin",
+        )
+    )
+    module.add(position)
+    with NWBHDF5IO(str(tmp_path / "short.nwb"), mode="w") as io:
+        io.write(nwb)
+    with pytest.warns(UserWarning, match="2 trials end less than one 20 ms bin"):
+        session = read_session(tmp_path / "short.nwb")
+    assert session.n_trials == 2 and list(session.trials.index) == [0, 3]
+    assert session.counts.sum() == 2 and np.all(np.diff(session.trial_starts) == 25)

@@ -176,14 +176,24 @@ def _read_open(nwb, path: Path, bin_s: float, valid_only: bool) -> Session:
         if name in columns:
             columns[name] = columns[name] + clock.shift_of_trial
     valid = _valid_mask(columns)
-    keep = np.isfinite(columns["start_time"]) & np.isfinite(columns["stop_time"])
+    finite = np.isfinite(columns["start_time"]) & np.isfinite(columns["stop_time"])
+    with np.errstate(invalid="ignore"):
+        one_bin = columns["stop_time"] - columns["start_time"] >= bin_s - 1e-9
+    if np.any(finite & ~one_bin):
+        warnings.warn(
+            f"{path}: {int(np.sum(finite & ~one_bin))} trials end less than one {bin_s * 1000:g} ms"
+            " bin after they start (or before) and hold no bin; they are left out",
+            stacklevel=3,
+        )
+    keep = finite & one_bin
     if valid_only:
         keep &= valid
     rows = np.flatnonzero(keep)
     if rows.size == 0:
         raise DataError(
             f"{path} has {len(keep)} trials but none is valid (discard_trial == 0, task_success == 1"
-            " and finite start/stop); pass valid_only=False to read them anyway"
+            " and finite start/stop at least one bin apart); pass valid_only=False to read them "
+            "anyway"
         )
     start = columns["start_time"][rows]
     n_bins = np.maximum(np.floor((columns["stop_time"][rows] - start) / bin_s + 1e-9), 0).astype(
