@@ -115,8 +115,11 @@ def test_select_and_split(tiny_nwb):
     assert parts["val"].trials.start_time.max() < parts["test"].trials.start_time.min()
 
 
-def write_minimal(path, *, units=True, hand=True, n_trials=3, hand_unit="meters", conversion=1.0):
-    """A hand-made NWB file with only the required parts (no optional trial columns)."""
+def write_minimal(
+    path, *, units=True, hand=True, n_trials=3, hand_unit="meters", conversion=1.0, mislabel=1.0
+):
+    """A hand-made NWB file with only the required parts (no optional trial columns); the
+    Hand's data is ``mislabel`` times what its unit and conversion say."""
     nwb = NWBFile(
         session_description="minimal",
         identifier="minimal",
@@ -135,7 +138,7 @@ def write_minimal(path, *, units=True, hand=True, n_trials=3, hand_unit="meters"
         position.add_spatial_series(
             SpatialSeries(
                 name="Hand",
-                data=metres / conversion / {"meters": 1.0, "mm": 1e-3}[hand_unit],
+                data=mislabel * metres / conversion / {"meters": 1.0, "mm": 1e-3}[hand_unit],
                 timestamps=timestamps,
                 unit=hand_unit,
                 conversion=conversion,
@@ -146,6 +149,12 @@ def write_minimal(path, *, units=True, hand=True, n_trials=3, hand_unit="meters"
     with NWBHDF5IO(str(path), mode="w") as io:
         io.write(nwb)
     return path
+
+
+def test_a_hand_in_millimetres_labelled_metres_is_warned_about(tmp_path):
+    path = write_minimal(tmp_path / "mislabelled.nwb", mislabel=1000.0)  # mm stored as metres
+    with pytest.warns(UserWarning, match="unit or conversion is likely wrong"):
+        read_session(path)
 
 
 @pytest.mark.parametrize(("unit", "conversion"), [("meters", 1.0), ("mm", 1.0), ("meters", 0.001)])

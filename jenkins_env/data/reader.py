@@ -84,6 +84,9 @@ TIME_COLUMNS = (
 )
 """The trial columns read that hold times (s), moved with their trial's recording block."""
 
+HAND_SPAN_LIMIT_M = 2.0
+"""A hand (in metres) spanning more than this says the file's unit or conversion is wrong."""
+
 NLB_HAND = "hand_pos"
 """The hand position TimeSeries in ``processing/behavior`` of NLB's MC_Maze files."""
 
@@ -223,6 +226,14 @@ def _read_open(nwb, path: Path, bin_s: float, valid_only: bool) -> Session:
     metres = unit_in_metres(hand)
     scale = metres * float(hand.conversion)  # raw value -> metres, offset aside
     hand_m = _fill_gaps(raw[:, :2] * scale + float(hand.offset) * metres, timestamps)
+    span = float(np.ptp(hand_m, axis=0).max()) if len(hand_m) else 0.0
+    if span > HAND_SPAN_LIMIT_M:
+        warnings.warn(
+            f"{path}: the hand spans {span:.3g} m with unit {hand.unit!r} and conversion "
+            f"{hand.conversion}; a hand reaches within about {HAND_SPAN_LIMIT_M} m, so the file's "
+            "unit or conversion is likely wrong (millimetres labelled as metres?)",
+            stacklevel=3,
+        )
     velocity_samples = np.gradient(hand_m, _spacing(timestamps), axis=0)
     position = _bin_mean(hand_m, timestamps, edges, inner)
     velocity = _bin_mean(velocity_samples, timestamps, edges, inner)
