@@ -232,7 +232,7 @@ def write_two_blocks(path, *, block_b_at: float, hand_restarts: bool = True):
 
 
 def test_a_restarted_clock_reads_as_its_blocks_laid_end_to_end(tmp_path):
-    from jenkins_env.data.reader import BLOCK_GAP_S
+    from jenkins_env.data.blocks import BLOCK_GAP_S
 
     # block A's last trial ends at 2.5 s; the reader puts block B's clock zero BLOCK_GAP_S on
     laid_out = read_session(write_two_blocks(tmp_path / "laid.nwb", block_b_at=2.5 + BLOCK_GAP_S))
