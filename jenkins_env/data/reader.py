@@ -92,7 +92,8 @@ COLUMN_ALIASES = {
 """000070 trial column -> its name in NLB's MC_Maze files, read when the first is absent."""
 
 WHAT_TO_DO = (
-    "read_session needs an NWB file in the DANDI 000070 layout; download one with "
+    "read_session needs an NWB file in the DANDI 000070 layout (or NLB's MC_Maze one); "
+    "download one with "
     "`jenkins data fetch` or write a synthetic one with `jenkins data synth --out FILE.nwb`"
 )
 
