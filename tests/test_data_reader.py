@@ -115,16 +115,44 @@ def test_select_and_split(tiny_nwb):
     assert parts["val"].trials.start_time.max() < parts["test"].trials.start_time.min()
 
 
+def new_nwb(name: str) -> NWBFile:
+    """An empty hand-made NWB file."""
+    return NWBFile(
+        session_description=name,
+        identifier=name,
+        session_start_time=datetime(2020, 1, 1, tzinfo=timezone.utc),
+    )
+
+
+def add_hand(nwb, timestamps, data, *, unit="meters", conversion=1.0) -> None:
+    """``processing/behavior/Position/Hand``: ``data`` (T, 2) on ``timestamps`` (s)."""
+    module = nwb.create_processing_module(name="behavior", description="behaviour")
+    position = Position(name="Position")
+    position.add_spatial_series(
+        SpatialSeries(
+            name="Hand",
+            data=data,
+            timestamps=timestamps,
+            unit=unit,
+            conversion=conversion,
+            reference_frame="origin",
+        )
+    )
+    module.add(position)
+
+
+def write_nwb(nwb, path):
+    with NWBHDF5IO(str(path), mode="w") as io:
+        io.write(nwb)
+    return path
+
+
 def write_minimal(
     path, *, units=True, hand=True, n_trials=3, hand_unit="meters", conversion=1.0, mislabel=1.0
 ):
     """A hand-made NWB file with only the required parts (no optional trial columns); the
     Hand's data is ``mislabel`` times what its unit and conversion say."""
-    nwb = NWBFile(
-        session_description="minimal",
-        identifier="minimal",
-        session_start_time=datetime(2020, 1, 1, tzinfo=timezone.utc),
-    )
+    nwb = new_nwb("minimal")
     for k in range(n_trials):
         nwb.add_trial(start_time=1.0 * k, stop_time=1.0 * k + 0.5)
     if units:
@@ -133,22 +161,9 @@ def write_minimal(
     if hand:
         timestamps = np.arange(0, 3.0, 0.001)
         metres = np.stack([0.1 * timestamps, np.zeros_like(timestamps)], axis=1)
-        module = nwb.create_processing_module(name="behavior", description="behaviour")
-        position = Position(name="Position")
-        position.add_spatial_series(
-            SpatialSeries(
-                name="Hand",
-                data=mislabel * metres / conversion / {"meters": 1.0, "mm": 1e-3}[hand_unit],
-                timestamps=timestamps,
-                unit=hand_unit,
-                conversion=conversion,
-                reference_frame="origin",
-            )
-        )
-        module.add(position)
-    with NWBHDF5IO(str(path), mode="w") as io:
-        io.write(nwb)
-    return path
+        stored = mislabel * metres / conversion / {"meters": 1.0, "mm": 1e-3}[hand_unit]
+        add_hand(nwb, timestamps, stored, unit=hand_unit, conversion=conversion)
+    return write_nwb(nwb, path)
 
 
 def test_a_hand_in_millimetres_labelled_metres_is_warned_about(tmp_path):
@@ -200,11 +215,7 @@ def test_bad_files_get_one_clear_error(tmp_path):
 def write_two_blocks(path, *, block_b_at: float, hand_restarts: bool = True):
     """Two recording blocks: trials, Hand samples and spikes of block B on a clock that starts
     again at ``block_b_at`` s (0: restarted, as in some 000070 sessions). Unit 1 is silent in B."""
-    nwb = NWBFile(
-        session_description="two blocks",
-        identifier="blocks",
-        session_start_time=datetime(2020, 1, 1, tzinfo=timezone.utc),
-    )
+    nwb = new_nwb("two blocks")
     nwb.add_trial_column(name="go_cue_time", description="go cue (s)")
     for start in [0.0, 1.0, 2.0] + [block_b_at + t for t in (0.3, 1.3)]:
         nwb.add_trial(start_time=start, stop_time=start + 0.5, go_cue_time=start + 0.1)
@@ -214,21 +225,8 @@ def write_two_blocks(path, *, block_b_at: float, hand_restarts: bool = True):
     b = np.arange(0, 2.0, 0.001)
     times = np.concatenate([a, (block_b_at if hand_restarts else 3.0) + b])
     x = np.concatenate([0.1 * a, 0.05 + 0.2 * b])
-    module = nwb.create_processing_module(name="behavior", description="behaviour")
-    position = Position(name="Position")
-    position.add_spatial_series(
-        SpatialSeries(
-            name="Hand",
-            data=np.stack([x, np.zeros_like(x)], axis=1),
-            timestamps=times,
-            unit="meters",
-            reference_frame="origin",
-        )
-    )
-    module.add(position)
-    with NWBHDF5IO(str(path), mode="w") as io:
-        io.write(nwb)
-    return path
+    add_hand(nwb, times, np.stack([x, np.zeros_like(x)], axis=1))
+    return write_nwb(nwb, path)
 
 
 def test_a_restarted_clock_reads_as_its_blocks_laid_end_to_end(tmp_path):
@@ -260,11 +258,7 @@ def test_an_nlb_mc_maze_file_reads_with_its_own_names(tmp_path):
     """NLB's MC_Maze layout: hand_pos (mm) as a TimeSeries, move_onset_time, target_on_time."""
     from pynwb import TimeSeries
 
-    nwb = NWBFile(
-        session_description="MC_Maze-like",
-        identifier="nlb",
-        session_start_time=datetime(2020, 1, 1, tzinfo=timezone.utc),
-    )
+    nwb = new_nwb("MC_Maze-like")
     for name in ("target_on_time", "go_cue_time", "move_onset_time", "split"):
         nwb.add_trial_column(name=name, description=name)
     for k in range(3):
@@ -282,9 +276,7 @@ def test_an_nlb_mc_maze_file_reads_with_its_own_names(tmp_path):
     module = nwb.create_processing_module(name="behavior", description="behaviour")
     millimetres = np.stack([100.0 * timestamps, 5.0 + 0 * timestamps], axis=1)  # 0.1 m/s
     module.add(TimeSeries(name="hand_pos", data=millimetres, timestamps=timestamps, unit="mm"))
-    with NWBHDF5IO(str(tmp_path / "nlb.nwb"), mode="w") as io:
-        io.write(nwb)
-    session = read_session(tmp_path / "nlb.nwb")
+    session = read_session(write_nwb(nwb, tmp_path / "nlb.nwb"))
     assert session.n_trials == 3 and session.n_units == 1 and session.counts.sum() == 2
     np.testing.assert_allclose(session.velocity[:, 0], 0.1, atol=1e-9)
     np.testing.assert_allclose(session.position[:, 1], 0.005, atol=1e-12)
@@ -294,30 +286,14 @@ def test_an_nlb_mc_maze_file_reads_with_its_own_names(tmp_path):
 
 
 def test_trials_shorter_than_a_bin_are_left_out_with_a_warning(tmp_path):
-    nwb = NWBFile(
-        session_description="short trials",
-        identifier="short",
-        session_start_time=datetime(2020, 1, 1, tzinfo=timezone.utc),
-    )
+    nwb = new_nwb("short trials")
     for start, stop in [(0.0, 0.5), (1.0, 1.01), (2.0, 1.9), (3.0, 3.5)]:
         nwb.add_trial(start_time=start, stop_time=stop)
     nwb.add_unit(spike_times=[0.01, 1.005, 3.2])
     timestamps = np.arange(0, 4.0, 0.001)
-    module = nwb.create_processing_module(name="behavior", description="behaviour")
-    position = Position(name="Position")
-    position.add_spatial_series(
-        SpatialSeries(
-            name="Hand",
-            data=np.stack([0.1 * timestamps, 0 * timestamps], axis=1),
-            timestamps=timestamps,
-            unit="meters",
-            reference_frame="origin",
-        )
-    )
-    module.add(position)
-    with NWBHDF5IO(str(tmp_path / "short.nwb"), mode="w") as io:
-        io.write(nwb)
+    add_hand(nwb, timestamps, np.stack([0.1 * timestamps, 0 * timestamps], axis=1))
+    path = write_nwb(nwb, tmp_path / "short.nwb")
     with pytest.warns(UserWarning, match="2 trials end less than one 20 ms bin"):
-        session = read_session(tmp_path / "short.nwb")
+        session = read_session(path)
     assert session.n_trials == 2 and list(session.trials.index) == [0, 3]
     assert session.counts.sum() == 2 and np.all(np.diff(session.trial_starts) == 25)
