@@ -1,8 +1,8 @@
 """The demo (``jenkins demo``): the loop end to end, headless, on the shipped weights.
 
-A scripted path (centre-out reaches, a circle, a smooth random path ``random:N`` or a CSV) is
-the simulated user's goal; the
-user's hand is the leader arm; the encoder turns the hand's planned velocity into spikes, the
+A scripted path (centre-out reaches, a circle, a smooth random path ``random:N``, a block of
+random centre-out reaches ``reaches:N`` or a CSV) is the simulated user's goal; the user's
+hand is the leader arm; the encoder turns the hand's planned velocity into spikes, the
 decoder (default: the shipped MLP) turns them back into velocity, and the cursor filter and
 IK drive the follower. By default the user steers the follower along the path (it sees the
 follower late and corrects, the leader being its correcting hand) through exact integration;
@@ -54,6 +54,18 @@ RANDOM_PATH = {
 and phase, eased in from the centre over 1 s, scaled to a random peak speed (natural reaching
 speeds, as the fidelity issue's held-out paths) and shrunk to stay within ``extent_m``."""
 RANDOM_PREFIX = "random"
+CALIBRATION_REACHES = {
+    "trials": 700,
+    "distance_m": (0.05, 0.10),
+    "move_s": (0.4, 0.7),
+    "hold_s": (0.6, 1.4),
+}
+"""``reaches:N``: a calibration block of centre-out reaches from seed N, as a BCI is calibrated
+on a block of the task it will run (Gilja et al. 2012): each trial holds at the centre, moves
+(minimum jerk) to a target in a uniformly random direction, holds, returns and holds, each
+distance and duration drawn uniformly from these ranges (the env's targets are 0.08 m out;
+``MOVE_S`` is the demo's move)."""
+REACHES_PREFIX = "reaches"
 
 
 def read_csv_path(path: str | Path):
@@ -63,7 +75,8 @@ def read_csv_path(path: str | Path):
     path = Path(path)
     if not path.is_file():
         raise JenkinsError(
-            f"no trajectory file {path}; give center-out, circle, all, random:N or a CSV file"
+            f"no trajectory file {path}; give center-out, circle, all, random:N, reaches:N or a "
+            "CSV file"
         )
     try:
         rows = np.genfromtxt(path, delimiter=",", dtype=float)
@@ -112,23 +125,39 @@ def random_path(seed: int):
     return SampledPath(t, points, lead_in_s=0.0)
 
 
-def _random_seed(name: str) -> int | None:
-    """``N`` of ``random:N`` (0 for ``random``); ``None`` for any other name."""
-    if name == RANDOM_PREFIX:
+def calibration_reaches(seed: int) -> list:
+    """The trials of ``reaches:seed`` (:class:`WaypointPath` each; see ``CALIBRATION_REACHES``)."""
+    from jenkins_env.envs.task import CENTER, WaypointPath
+
+    rng = np.random.default_rng(seed)
+    spec = CALIBRATION_REACHES
+    paths = []
+    for _ in range(spec["trials"]):
+        angle, distance = rng.uniform(0, 2 * np.pi), rng.uniform(*spec["distance_m"])
+        target = CENTER + distance * np.array([np.cos(angle), np.sin(angle)])
+        moves, holds = rng.uniform(*spec["move_s"], 2), rng.uniform(*spec["hold_s"], 3)
+        times = np.cumsum([0.0, holds[0], moves[0], holds[1], moves[1], holds[2]])
+        points = np.array([CENTER, CENTER, target, target, CENTER, CENTER])
+        paths.append(WaypointPath(times, points))
+    return paths
+
+
+def _seed_of(name: str, prefix: str) -> int | None:
+    """``N`` of ``prefix:N`` (0 for ``prefix`` alone); ``None`` for any other name."""
+    if name == prefix:
         return 0
     head, _, tail = name.partition(":")
-    if head != RANDOM_PREFIX:
+    if head != prefix:
         return None
     if not tail.isdigit():
-        raise JenkinsError(
-            f"{name!r}: give random:N with N a non-negative integer (the path's seed)"
-        )
+        raise JenkinsError(f"{name!r}: give {prefix}:N with N a non-negative integer (the seed)")
     return int(tail)
 
 
 def trajectories(name: str, config) -> list[tuple[str, object, float]]:
     """``(label, path, duration_s)`` of each trajectory the demo runs: center-out, circle,
-    all (both), random:N (a smooth random path from seed N) or a CSV file."""
+    all (both), random:N (a smooth random path from seed N), reaches:N (a calibration block
+    of centre-out reaches from seed N, one trajectory a trial) or a CSV file."""
     from jenkins_env.envs.task import CenterOutTask, CirclePath, center_out_sequence
 
     if name in ("center-out", "circle", "all"):
@@ -142,9 +171,12 @@ def trajectories(name: str, config) -> list[tuple[str, object, float]]:
             path = CirclePath(phase_rad=0.0, **CIRCLE)
             runs.append(("circle", path, CIRCLE["ramp_s"] + CIRCLE_TURNS * CIRCLE["period_s"]))
         return runs
-    if (seed := _random_seed(name)) is not None:
+    if (seed := _seed_of(name, RANDOM_PREFIX)) is not None:
         path = random_path(seed)
         return [(f"{RANDOM_PREFIX}:{seed}", path, path.duration_s)]
+    if (seed := _seed_of(name, REACHES_PREFIX)) is not None:
+        label = f"{REACHES_PREFIX}:{seed}"
+        return [(label, path, path.duration_s) for path in calibration_reaches(seed)]
     path = read_csv_path(name)
     return [(Path(name).stem, path, path.duration_s)]
 
@@ -273,7 +305,8 @@ def run_demo(
     """Run every path of ``trajectory`` (each capped at ``seconds``) and write the demo's files.
 
     ``trajectory``: center-out, circle, all (both), random:N (a smooth random path from seed
-    N, see ``RANDOM_PATH``) or a CSV file of ``t, x, y`` rows;
+    N, see ``RANDOM_PATH``), reaches:N (see ``CALIBRATION_REACHES``) or a CSV file of
+    ``t, x, y`` rows;
     ``encoder``, ``decoder``: names or folders; ``seed``: the first segment's episode seed;
     ``decay``, ``smoothing_s``: the cursor filter (default: the env's); ``intention``:
     ``feedback`` or ``open_loop``; ``repeats``: how many times to run the paths, each on

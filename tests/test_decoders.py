@@ -529,6 +529,42 @@ def test_a_distilled_mlp_learns_its_teachers_velocity(toy, tmp_path):
         replace(config, teacher=str(tmp_path / "narrow")).fit(episodes)
 
 
+def test_labelled_sessions_are_fit_with_their_recorded_velocity(
+    tiny_nwb, wide_nwb, tmp_path, monkeypatch
+):
+    import jenkins_env.decoders.mlp as mlp
+    from jenkins_env.commands.train_decoder import main
+    from jenkins_env.data import read_session, split_session, synthesize_session
+
+    block = synthesize_session(tmp_path / "block.nwb", n_trials=30, n_units=24, seed=0)
+    argv = ["--nwb", str(tiny_nwb), "--epochs", "1", "--members", "1", "--window-bins", "6"]
+    argv += ["--temporal-filters", "2", "--gru-epochs", "1", "--gru-hidden", "8"]
+    argv += ["--gru-members", "1", "--json"]
+    fitted_on = []
+    fit_mlp = mlp.fit_mlp
+    monkeypatch.setattr(
+        mlp,
+        "fit_mlp",
+        lambda counts, velocity, *rest: (
+            fitted_on.append(velocity) or fit_mlp(counts, velocity, *rest)
+        ),
+    )
+    result = _run(main, [*argv, "--out", str(tmp_path / "more"), "--labelled", str(block)])
+    card = json.loads((tmp_path / "more" / "mlp" / "card.json").read_text())
+    more, train = read_session(block), split_session(read_session(tiny_nwb))["train"]
+    assert card["labelled_data"] == [more.described()]
+    assert card["training"]["teacher"].endswith("gru") and "unlabeled_data" not in card
+    assert card["training"]["n_bins"] == result["split"]["train"]["n_bins"] + more.n_bins
+    velocity = fitted_on[-1]
+    np.testing.assert_allclose(velocity[train.n_bins :], more.velocity, rtol=1e-6)  # recorded
+    assert not np.allclose(velocity[: train.n_bins], train.velocity, atol=1e-3)  # distilled
+    assert "labelled_data" not in json.loads(
+        (tmp_path / "more" / "ridge" / "card.json").read_text()
+    )
+    error = _run(main, [*argv, "--out", str(tmp_path / "x"), "--labelled", str(wide_nwb)], 1)
+    assert "labelled session" in error["error"] and "has 96 units" in error["error"]
+
+
 def test_unlabeled_sessions_of_the_same_units_extend_the_mlps_distillation(
     tiny_nwb, wide_nwb, tmp_path
 ):

@@ -196,3 +196,37 @@ def test_generate_writes_a_session_the_reader_reads(fitted, tmp_path):
     assert session.n_trials == 1 and session.n_bins == 65 and session.n_units == 24
     assert session.position[-1] == pytest.approx([0.05, 0.02], abs=0.01)  # 1 s lead-in + 0.3 s path
     assert main([*argv[:2], "--trajectory", "spiral", "--out", str(out)], "jenkins generate") == 1
+
+
+def test_a_calibration_block_of_reaches_is_written_a_trial_a_reach(fitted, tmp_path, monkeypatch):
+    from jenkins_env import demo
+    from jenkins_env.commands.generate import main
+    from jenkins_env.data import read_session
+
+    spec = demo.CALIBRATION_REACHES
+    blocks = [demo.calibration_reaches(seed) for seed in (0, 1, 0)]
+    assert len(blocks[0]) == spec["trials"]
+    np.testing.assert_array_equal(blocks[0][5].points, blocks[2][5].points)
+    assert not np.array_equal(blocks[0][5].points, blocks[1][5].points)
+    targets = np.array([path.points[2] for path in blocks[0]])
+    distance = np.linalg.norm(targets, axis=1)
+    assert spec["distance_m"][0] <= distance.min() and distance.max() <= spec["distance_m"][1]
+    angles = np.arctan2(targets[:, 1], targets[:, 0])
+    assert np.histogram(angles, bins=8, range=(-np.pi, np.pi))[0].min() > 50  # every direction
+    for path in blocks[0]:
+        moves, holds = np.diff(path.times)[[1, 3]], np.diff(path.times)[[0, 2, 4]]
+        assert np.all((spec["move_s"][0] <= moves) & (moves <= spec["move_s"][1]))
+        assert np.all((spec["hold_s"][0] <= holds) & (holds <= spec["hold_s"][1]))
+
+    monkeypatch.setitem(spec, "trials", 2)
+    out = tmp_path / "block.nwb"
+    argv = ["--encoder", str(fitted[0]), "--trajectory", "reaches:4", "--out", str(out), "--json"]
+    assert main(argv, "jenkins generate") == 0
+    session = read_session(out, valid_only=False)
+    paths = demo.calibration_reaches(4)
+    assert session.n_trials == 2
+    for k, path in enumerate(paths):  # each trial is its reach: out to the target and back
+        position = session.position[session.trial_slice(k)]
+        reach = np.linalg.norm(position, axis=1)
+        assert reach.max() == pytest.approx(np.linalg.norm(path.points[2]), abs=0.01)
+        assert len(position) == pytest.approx(path.duration_s / 0.02, abs=2)

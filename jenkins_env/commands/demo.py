@@ -22,7 +22,8 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
         "--trajectory",
         default="all",
         help="center-out, circle, all (both, the default), random:N (a smooth random path at "
-        "reaching speeds from seed N) or a CSV file of t,x,y rows (s, hand m)",
+        "reaching speeds from seed N), reaches:N (a block of 700 random centre-out reaches from "
+        "seed N) or a CSV file of t,x,y rows (s, hand m)",
     )
     parser.add_argument(
         "--seconds", type=float, help="cap on each trajectory's duration (s; default: all of it)"

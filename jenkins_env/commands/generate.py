@@ -10,7 +10,7 @@ import sys
 from pathlib import Path
 
 from jenkins_env.commands.output import add_json_flag
-from jenkins_env.commands.shared import add_encoder_flag, run_command
+from jenkins_env.commands.shared import add_encoder_flag, progress_wanted, run_command
 from jenkins_env.errors import JenkinsError
 
 ERRORS = (JenkinsError, KeyError, ValueError)
@@ -23,8 +23,9 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
     parser.add_argument(
         "--trajectory",
         default="center-out",
-        help="center-out, circle, all, random:N (a smooth random path from seed N) or a CSV "
-        "file of t,x,y rows (s, hand m)",
+        help="center-out, circle, all, random:N (a smooth random path from seed N), reaches:N "
+        "(a calibration block: 700 random centre-out reaches from seed N, a trial each) or a "
+        "CSV file of t,x,y rows (s, hand m)",
     )
     parser.add_argument("--out", required=True, metavar="FILE.nwb", help="NWB file to write")
     parser.add_argument("--seconds", type=float, help="cap on each trajectory's duration (s)")
@@ -50,6 +51,7 @@ def _generate(args) -> dict:
         seconds=args.seconds,
         decoder=args.decoder,
         seed=args.seed,
+        progress=progress_wanted(args.json),
     )
     if not args.json:
         print(f"wrote {result['out']}", file=sys.stderr)

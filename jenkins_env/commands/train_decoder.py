@@ -100,6 +100,15 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
         "`jenkins data synth --trials 4000 --out runs/unlabeled_4000.nwb`)",
     )
     parser.add_argument(
+        "--labelled",
+        action="append",
+        default=[],
+        metavar="NWB",
+        help="an NWB session of the same units whose trials the MLP fits with their recorded "
+        "velocity too, never distilled (repeatable; e.g. a calibration block of the env's reaches: "
+        "`jenkins generate --encoder generator --trajectory reaches:0 --out runs/reaches_0.nwb`)",
+    )
+    parser.add_argument(
         "--device",
         default="cpu",
         help="torch device for the MLP and the GRU: cpu or cuda (default: cpu)",
@@ -122,6 +131,7 @@ def main(argv: list[str], prog: str = "jenkins train decoder") -> int:
             cosine_lr=args.lr_schedule == "cosine",
             teacher=None if args.teacher == "none" else args.teacher,
             unlabeled=tuple(args.unlabeled),
+            labelled=tuple(args.labelled),
             hidden=tuple(args.hidden),
         )
         gru_config = GRUConfig(

@@ -79,6 +79,9 @@ class MLPConfig:
     for the MLP to learn from (their recorded velocity is not used): more spiking to learn
     the teacher's mapping from than the labelled trials hold. Needs a teacher; the shipped MLP
     reads a longer simulation of the embedded session's units (see ``jenkins train decoder``).
+    ``labelled``: NWB sessions of the same units whose every trial is fit with its recorded
+    velocity, after the training trials (and never distilled): e.g. a calibration block of the
+    task the decoder will run, as ``jenkins generate --trajectory reaches:N`` writes one.
     """
 
     hidden: tuple[int, int] = (512, 256)
@@ -95,6 +98,7 @@ class MLPConfig:
     temporal_filters: int = 8
     teacher: str | None = None
     unlabeled: tuple[str, ...] = ()
+    labelled: tuple[str, ...] = ()
 
     def __post_init__(self):
         if len(self.hidden) != 2 or min(self.hidden) < 1:
@@ -118,6 +122,7 @@ class MLPConfig:
                 f"{self.weight_decay}"
             )
         object.__setattr__(self, "unlabeled", tuple(str(path) for path in self.unlabeled))
+        object.__setattr__(self, "labelled", tuple(str(path) for path in self.labelled))
         if self.unlabeled and self.teacher is None:
             raise ValueError(
                 "unlabeled sessions need a teacher to decode them (teacher='gru' in jenkins "
@@ -128,12 +133,15 @@ class MLPConfig:
         """An MLP trained on ``episodes``; ``validation`` episodes are scored after every epoch."""
         train, unlabeled = stack_episodes(episodes), []
         if self.teacher is not None:
-            train, unlabeled = with_unlabeled(train, self.unlabeled)
+            train, unlabeled = with_sessions(train, self.unlabeled, "unlabeled")
             train = distilled(train, self.teacher)
+        train, labelled = with_sessions(train, self.labelled, "labelled")
         val = None if validation is None else stack_episodes(validation, "validation").arrays()
         decoder = fit_mlp(*train.arrays(), self, val, progress)
         if unlabeled:
             decoder.card["unlabeled_data"] = unlabeled
+        if labelled:
+            decoder.card["labelled_data"] = labelled
         return decoder
 
 
@@ -142,10 +150,10 @@ SAME_UNITS_MIN_RATE_CORRELATION = 0.9
 not: the order of units is then arbitrary)."""
 
 
-def with_unlabeled(train: StackedEpisodes, paths) -> tuple[StackedEpisodes, list[dict]]:
-    """``train`` followed by every trial of the NWB sessions at ``paths``, whose velocity the
-    teacher replaces, and what a card says of each session; ``ValueError`` for a session of
-    other units."""
+def with_sessions(train: StackedEpisodes, paths, what: str) -> tuple[StackedEpisodes, list[dict]]:
+    """``train`` followed by every trial of the NWB sessions at ``paths`` (``what`` they are, for
+    the errors), and what a card says of each session; ``ValueError`` for a session of other
+    units."""
     from jenkins_env.data import read_session
 
     parts, described = [train], []
@@ -153,18 +161,18 @@ def with_unlabeled(train: StackedEpisodes, paths) -> tuple[StackedEpisodes, list
         session = read_session(path)
         if session.n_units != train.n_units:
             raise ValueError(
-                f"unlabeled session {path} has {session.n_units} units, the training trials "
+                f"{what} session {path} has {session.n_units} units, the training trials "
                 f"{train.n_units}; give a recording (or simulation) of the same units"
             )
         rates = session.counts.mean(axis=0), train.counts.mean(axis=0)
         correlation = float(np.corrcoef(*rates)[0, 1])
         if not correlation > SAME_UNITS_MIN_RATE_CORRELATION:
             raise ValueError(
-                f"unlabeled session {path}: its units' mean rates correlate {correlation:.2f} "
+                f"{what} session {path}: its units' mean rates correlate {correlation:.2f} "
                 f"with the training trials' (same units: above {SAME_UNITS_MIN_RATE_CORRELATION}), "
                 "so it holds other neurons; give a recording (or simulation) of the same units"
             )
-        parts.append(stack_episodes(session_episodes(session), f"unlabeled session {path}"))
+        parts.append(stack_episodes(session_episodes(session), f"{what} session {path}"))
         described.append(session.described())
     if len(parts) == 1:
         return train, described

@@ -1,7 +1,8 @@
 """Synthetic spiking for a trajectory, written as an NWB session (``jenkins generate``).
 
-Each trajectory (``center-out``: out to every target and back; ``circle``; ``all``: both; or
-a CSV of ``t, x, y`` rows in s and hand-space metres, as ``jenkins demo`` takes) is replayed
+Each trajectory (``center-out``: out to every target and back; ``circle``; ``all``: both;
+``random:N``; ``reaches:N``, a calibration block of centre-out reaches, one trial each; or a CSV
+of ``t, x, y`` rows in s and hand-space metres, as ``jenkins demo`` takes) is replayed
 by the leader arm with the open-loop intention; the encoder turns its planned velocity into
 spikes; a decoder (default: the oracle, so the follower replays the leader exactly) drives the
 follower. Each trajectory becomes one trial of the file, in the DANDI 000070 layout of
@@ -26,8 +27,14 @@ def generate(
     seconds: float | None = None,
     decoder="oracle",
     seed: int = 0,
+    progress: bool = False,
 ) -> dict:
-    """Write the session for ``trajectory`` to ``out``; return a summary of what was written."""
+    """Write the session for ``trajectory`` to ``out``; return a summary of what was written
+    (``progress``: a bar over the trajectories on stderr)."""
+    import sys
+
+    from tqdm import tqdm
+
     from jenkins_env.demo import trajectories
     from jenkins_env.evaluation.controllers import resolve_decoder
     from jenkins_env.evaluation.metrics import r2_score
@@ -59,7 +66,9 @@ def generate(
         controller = resolve_decoder(
             decoder, n_units=envs.unwrapped.n_units, action_limit=config.action_limit
         )
-        for k, (label, path, duration) in enumerate(trajectories(trajectory, config)):
+        runs = trajectories(trajectory, config)
+        bar = tqdm(runs, desc="generate", unit="trial", disable=not progress, file=sys.stderr)
+        for k, (label, path, duration) in enumerate(bar):
             duration = duration if seconds is None else min(duration, seconds)
             recording = Recording(replace(base, name=label, seed=seed + k), k, seed + k)
             run_wave(envs, controller, [recording], options={"path": path, "duration_s": duration})
