@@ -48,7 +48,7 @@ def test_demo_follows_a_csv_path_and_rejects_bad_files(tmp_path, capsys):
     )
     assert code == 1 and "metres, not centimetres" in result["error"]
     code, result = _run(["--trajectory", "spiral"], capsys)
-    assert code == 1 and "center-out, circle, all, random:N or a CSV" in result["error"]
+    assert code == 1 and "center-out, circle, all, random:N, reaches:N or a CSV" in result["error"]
 
 
 def test_demo_repeats_report_the_spread_over_fresh_seeds(tmp_path, capsys):
