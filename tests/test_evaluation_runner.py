@@ -198,7 +198,9 @@ def test_generate_writes_a_session_the_reader_reads(fitted, tmp_path):
     assert main([*argv[:2], "--trajectory", "spiral", "--out", str(out)], "jenkins generate") == 1
 
 
-def test_a_calibration_block_of_reaches_is_written_a_trial_a_reach(fitted, tmp_path, monkeypatch):
+def test_a_calibration_block_of_reaches_is_written_a_trial_a_reach(
+    fitted, tmp_path, monkeypatch, capsys
+):
     from jenkins_env import demo
     from jenkins_env.commands.generate import main
     from jenkins_env.data import read_session
@@ -222,6 +224,8 @@ def test_a_calibration_block_of_reaches_is_written_a_trial_a_reach(fitted, tmp_p
     out = tmp_path / "block.nwb"
     argv = ["--encoder", str(fitted[0]), "--trajectory", "reaches:4", "--out", str(out), "--json"]
     assert main(argv, "jenkins generate") == 0
+    summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert summary["trajectories"] == ["reaches:4"] and summary["n_trials"] == 2
     session = read_session(out, valid_only=False)
     paths = demo.calibration_reaches(4)
     assert session.n_trials == 2

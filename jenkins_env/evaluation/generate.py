@@ -86,7 +86,7 @@ def generate(
     counts = np.concatenate([t.counts for t in traces])
     return {
         "out": str(path),
-        "trajectories": [t.task for t in traces],
+        "trajectories": list(dict.fromkeys(t.task for t in traces)),  # a block's trials share one
         "n_trials": len(traces),
         "n_units": n_units,
         "n_bins": len(counts),
